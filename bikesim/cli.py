@@ -19,9 +19,11 @@ from bikesim.errors import BikesimError, InputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Traffic-crossing experiments on riding simulators, in lockstep with SUMO.")
+# Printed text is data (paths, ids, units in brackets), never rich markup or emoji codes.
 # Results tables are wide; when stdout is a file or pipe, do not squeeze them to 80 columns.
-stdout = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 200)
-stderr = Console(stderr=True, soft_wrap=True)
+stdout = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 200, markup=False,
+                 emoji=False, highlight=False)
+stderr = Console(stderr=True, soft_wrap=True, markup=False, emoji=False, highlight=False)
 _debug = False
 
 
@@ -38,7 +40,7 @@ def _guarded(action: Callable[[], Any]) -> None:
     except BikesimError as exc:
         if _debug:
             raise
-        stderr.print(f"bikesim: error: {exc}", markup=False, highlight=False)
+        stderr.print(f"bikesim: error: {exc}")
         raise typer.Exit(exc.exit_code) from None
 
 
@@ -53,8 +55,7 @@ def validate(file: Annotated[Path, typer.Argument(help="Experiment YAML file.")]
         stdout.print(f"{file}: ok — experiment {experiment.name}, {len(loaded.trials)} trials, "
                      f"{len(experiment.participants)} participants, scenario "
                      f"{loaded.scenario.name} "
-                     f"({', '.join(c.name for c in loaded.scenario.crossings)})",
-                     markup=False, highlight=False)
+                     f"({', '.join(c.name for c in loaded.scenario.crossings)})")
     _guarded(action)
 
 
@@ -114,7 +115,7 @@ def _run(file: Path, participant: str | None, out: Path | None) -> None:
                                f"its file {path} is finished and readable")
     stdout.print(table)
     stdout.print(gaps)
-    stdout.print(f"trial files: {folder}", markup=False, highlight=False)
+    stdout.print(f"trial files: {folder}")
 
 
 @app.command()
@@ -135,8 +136,7 @@ def _review(path: Path) -> None:
     summary = summaries[-1][1]
     stdout.print(f"{path}: experiment {meta.get('experiment', '?')}, participant "
                  f"{meta.get('participant', '?')}, trial {meta.get('trial_index', '?')}, "
-                 f"seed {meta.get('seed', '?')}, {meta.get('sumo_version', '?')}",
-                 markup=False, highlight=False)
+                 f"seed {meta.get('seed', '?')}, {meta.get('sumo_version', '?')}")
     table = Table(*RESULT_COLUMNS)
     table.add_row(*result_row(int(meta.get("trial_index", 0)), summary))
     stdout.print(table)
@@ -150,6 +150,60 @@ def _review(path: Path) -> None:
                             if k not in {"kind", "t"} and v is not None)
         events.add_row(f"{event['t']:.3f}", event["kind"], details)
     stdout.print(events)
+
+
+vehicle_app = typer.Typer(no_args_is_help=True, help="Look at a vehicle model before simulating it.")
+app.add_typer(vehicle_app, name="vehicle")
+
+
+@vehicle_app.command()
+def stability(
+    preset: Annotated[str, typer.Argument(help="A bicycle preset, e.g. Meijaard2007.")],
+    speeds: Annotated[str, typer.Option(help="Speeds A:B:STEP [m/s].")] = "0:10:0.5",
+    plot: Annotated[Path | None, typer.Option(
+        help="Also plot real and imaginary parts against speed (.png, .pdf or .svg).")] = None,
+) -> None:
+    """Print a bicycle's eigenvalues against speed, its weave and capsize speeds."""
+    _guarded(lambda: _stability(preset, speeds, plot))
+
+
+def _stability(name: str, speeds_text: str, plot: Path | None) -> None:
+    from bikesim.vehicles.stability import (
+        check_plot_path,
+        parse_speeds,
+        plot_stability,
+        preset,
+        stability_table,
+    )
+
+    preset(name)
+    speeds = parse_speeds(speeds_text)
+    if plot is not None:
+        check_plot_path(plot)
+    table = stability_table(name, speeds)
+    rows = Table("v [m/s]", *(f"λ{i} [1/s]" for i in range(1, 5)),
+                 title=f"{name}: eigenvalues of the linearised Whipple model (Meijaard et al. 2007)")
+    for v, eigs in zip(table.speeds, table.eigenvalues, strict=True):
+        rows.add_row(f"{v:g}", *(_complex(e) for e in eigs))
+    stdout.print(rows)
+    stdout.print(f"weave speed: {_speed(table.weave_speed)}")
+    stdout.print(f"capsize speed: {_speed(table.capsize_speed)}")
+    stable = ("none" if table.self_stable is None
+              else f"{table.self_stable[0]:.7f} to {table.self_stable[1]:.7f} m/s")
+    stdout.print(f"self-stable: {stable}")
+    if plot is not None:
+        plot_stability(table, plot)
+        stdout.print(f"plot: {plot}")
+
+
+def _complex(value: complex) -> str:
+    if value.imag == 0:
+        return f"{value.real:.14f}"
+    return f"{value.real:.14f} {'+' if value.imag > 0 else '-'} {abs(value.imag):.14f}i"
+
+
+def _speed(value: float) -> str:
+    return "not reached below 30 m/s" if value != value else f"{value:.7f} m/s"
 
 
 def _brief(value: Any) -> str:
