@@ -84,6 +84,8 @@ class RiderSettings(StrictModel):
     """The synthetic critical-gap rider (:mod:`bikesim.riders.critical_gap`).
 
     critical_gap [s]; reaction_time [s]; pedal_torque [N·m]; max_cadence_rpm [rev/min];
+    torque_ripple [-]: how much the torque varies over the pedal stroke, ``T·(1 − a·cos 2θ)``
+    with θ the crank angle from top dead centre (0: constant);
     balance_noise: standard deviation of the rider's lean torque on a leaning bicycle [N·m];
     period: how often the rider perceives and adjusts its pedalling [s], an integer
     multiple of the timestep (100 Hz by default: human control is far slower, and
@@ -97,6 +99,7 @@ class RiderSettings(StrictModel):
     reaction_time: float = Field(0.5, ge=0, le=5)
     pedal_torque: float = Field(gt=0, le=200)
     max_cadence_rpm: float = Field(80.0, gt=0, le=200)
+    torque_ripple: float = Field(0.0, ge=0, le=1)
 
 
 class LaneStream(StrictModel):

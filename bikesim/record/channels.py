@@ -67,7 +67,8 @@ BIKE_STATE = ChannelSpec("/bike/state", "bikesim.BikeState", _object(
         "heading": _number("heading [rad], 0 = +x, counter-clockwise"),
         "speed": _number("[m/s]"),
         "accel": _number("[m/s²]"),
-        "cadence": _number("crank speed [rad/s]"),
+        "cadence": _number("crank speed at which the pedals engage the freewheel [rad/s]"),
+        "crank_angle": _number("right crank from top dead centre [rad], in [0, 2π)"),
         "drive_force": _number("propulsive force at the road [N]"),
     },
     optional={  # a leaning bicycle (Whipple model)
@@ -85,7 +86,8 @@ RIDER_INPUT = ChannelSpec("/rider/input", "bikesim.RiderInput", _object(
     "bikesim.RiderInput",
     {
         "pedal_torque": _number("torque on the cranks [N·m]"),
-        "brake_force": _number("braking force at the road [N]"),
+        "front_brake_force": _number("front wheel's braking force at the road [N]"),
+        "rear_brake_force": _number("rear wheel's braking force at the road [N]"),
     },
     optional={  # a rider who balances a leaning bicycle
         "steer_torque": _number("[N·m]"),

@@ -13,9 +13,9 @@ from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.signals import SignalBus
 from bikesim.traffic.component import TrafficFrame
 
-BIKE_FIELDS = ("s", "x", "y", "heading", "speed", "accel", "cadence", "drive_force")
+BIKE_FIELDS = ("s", "x", "y", "heading", "speed", "accel", "cadence", "crank_angle", "drive_force")
 """``/bike/state`` fields every bicycle has; a leaning bicycle adds lean, steer and more."""
-RIDER_FIELDS = ("pedal_torque", "brake_force")
+RIDER_FIELDS = ("pedal_torque", "front_brake_force", "rear_brake_force")
 """``/rider/input`` fields every rider has; a steering rider adds its steer inputs."""
 
 CHECKPOINT_NS = NS_PER_S

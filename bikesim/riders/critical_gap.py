@@ -21,7 +21,8 @@ class CriticalGapParams:
     """critical_gap [s]: the smallest time it accepts before the next vehicle arrives;
     reaction_time [s] from deciding to pushing the pedals; pedal_torque [N·m];
     max_cadence_rpm [rev/min] above which it stops pushing, tapering over
-    cadence_taper_rpm [rev/min] below it so the torque does not chatter.
+    cadence_taper_rpm [rev/min] below it so the torque does not chatter;
+    torque_ripple [-], see :func:`stroke_factor`.
     """
 
     critical_gap: float
@@ -29,6 +30,19 @@ class CriticalGapParams:
     pedal_torque: float
     max_cadence_rpm: float
     cadence_taper_rpm: float = 5.0
+    torque_ripple: float = 0.0
+
+
+def stroke_factor(ripple: float, crank_angle: float) -> float:
+    """``1 − a·cos 2θ``: how a rider's crank torque varies over the pedal stroke.
+
+    ``θ`` is the right crank's angle from top dead centre [rad]. The legs push
+    hardest with the cranks horizontal (θ = 90°, 270°) and hardly at all at the
+    dead centres, twice per revolution; ``a`` in [0, 1] is the ripple (0: a constant
+    torque). The factor averages to 1 over a revolution, so the mean torque and the
+    work per revolution do not depend on ``a``.
+    """
+    return 1.0 - ripple * math.cos(2.0 * crank_angle)
 
 
 class CriticalGapRider(Component):
@@ -44,8 +58,9 @@ class CriticalGapRider(Component):
 
     role = "rider"
     name = "rider"
-    writes: tuple[str, ...] = ("rider.pedal_torque", "rider.brake_force")
-    reads: tuple[str, ...] = ("traffic.frame", "bike.cadence")
+    writes: tuple[str, ...] = ("rider.pedal_torque", "rider.front_brake_force",
+                               "rider.rear_brake_force")
+    reads: tuple[str, ...] = ("traffic.frame", "bike.cadence", "bike.crank_angle")
 
     def __init__(self, params: CriticalGapParams, crossings: Sequence[LaneCrossing],
                  period_s: float, *, steering: SteeringSchedule | None = None,
@@ -78,7 +93,8 @@ class CriticalGapRider(Component):
         self._last_frame_ns = -1
         self.rng = ctx.rng
         self.bus["rider.pedal_torque"] = 0.0
-        self.bus["rider.brake_force"] = 0.0
+        self.bus["rider.front_brake_force"] = 0.0
+        self.bus["rider.rear_brake_force"] = 0.0
         if self.steering is not None:
             self.bus["rider.steer_torque"] = 0.0
             self.bus["rider.lean_torque"] = 0.0
@@ -92,7 +108,7 @@ class CriticalGapRider(Component):
             self._last_frame_ns = frame.stamp_ns
             self._judge(frame, tick)
         elif self.state == "pedalling":
-            self.bus["rider.pedal_torque"] = self._torque(self.bus["bike.cadence"])
+            self.bus["rider.pedal_torque"] = self._torque()
             if self.steering is not None:
                 self._balance(self.steering)
 
@@ -113,11 +129,14 @@ class CriticalGapRider(Component):
     def _push_off(self, tick: int) -> None:
         """Scheduled at the go time, so the start is exact to the base step whatever the period."""
         self.state = "pedalling"
-        self.bus["rider.pedal_torque"] = self._torque(self.bus["bike.cadence"])
+        self.bus["rider.pedal_torque"] = self._torque()
 
-    def _torque(self, cadence: float) -> float:
-        headroom = (self._max_cadence - cadence) / self._taper
-        return self.params.pedal_torque * min(1.0, max(0.0, headroom))
+    def _torque(self) -> float:
+        bus = self.bus
+        headroom: float = (self._max_cadence - bus["bike.cadence"]) / self._taper
+        torque = self.params.pedal_torque * min(1.0, max(0.0, headroom))
+        ripple = self.params.torque_ripple
+        return torque * stroke_factor(ripple, bus["bike.crank_angle"]) if ripple else torque
 
     def _judge(self, frame: TrafficFrame, tick: int) -> None:
         openings: list[tuple[str | None, str | None, int]]

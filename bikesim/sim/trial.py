@@ -93,7 +93,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
             traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles)
             synthetic = CriticalGapRider(
                 CriticalGapParams(rider.critical_gap, rider.reaction_time, rider.pedal_torque,
-                                  rider.max_cadence_rpm),
+                                  rider.max_cadence_rpm, torque_ripple=rider.torque_ripple),
                 scenario.crossings, rider.period, steering=loaded.steering,
                 balance_noise=rider.balance_noise)
             bicycle = _bicycle(loaded)

@@ -15,6 +15,8 @@ from bikesim.traffic.geometry import RiderPath
 from bikesim.vehicles.lateral import LateralState, WhippleLateral
 from bikesim.vehicles.longitudinal import Integrator, LongitudinalModel, LongitudinalParams
 
+TWO_PI = 2.0 * math.pi
+
 SteerInput = Literal["torque", "angle"]
 """``torque``: the rider applies a steer torque (synthetic riders); ``angle``: the
 steer angle is measured (a rig's handlebar) and the required torque is an output."""
@@ -25,27 +27,41 @@ class BicycleLongitudinal(Component):
 
     Publishes ``bike.s`` (front of the bicycle along the path) [m], ``bike.speed``
     [m/s], ``bike.accel`` [m/s²], pose ``bike.x``/``bike.y`` of the front [m] and
-    ``bike.heading`` [rad], ``bike.cadence`` (crank) [rad/s] and
+    ``bike.heading`` [rad], ``bike.cadence`` [rad/s], ``bike.crank_angle`` [rad] and
     ``bike.drive_force`` [N].
+
+    The cadence is the crank speed at which the pedals engage the freewheel,
+    ``v / (r·G)``. The crank angle (of the right crank from top dead centre, in
+    [0, 2π)) turns with the wheel while the rider pushes and stays where it is
+    while the rider freewheels, so a rider's torque can vary over the pedal stroke.
+    The rider's two brakes (``rider.front_brake_force``, ``rider.rear_brake_force``,
+    each the braking force of its wheel at the road [N]) both slow the bicycle; on
+    the straight path pitch, load transfer and wheel lock are not modelled, so
+    they act as their sum.
     """
 
     role = "vehicle_dynamics"
     name = "bicycle"
     writes: tuple[str, ...] = ("bike.s", "bike.speed", "bike.accel", "bike.x", "bike.y",
-                               "bike.heading", "bike.cadence", "bike.drive_force")
-    reads: tuple[str, ...] = ("rider.pedal_torque", "rider.brake_force")
+                               "bike.heading", "bike.cadence", "bike.crank_angle",
+                               "bike.drive_force")
+    reads: tuple[str, ...] = ("rider.pedal_torque", "rider.front_brake_force",
+                              "rider.rear_brake_force")
 
     def __init__(self, params: LongitudinalParams, path: RiderPath, period_s: float,
-                 integrator: Integrator = "rk4") -> None:
+                 integrator: Integrator = "rk4", *, crank_angle: float = math.pi / 4) -> None:
+        """``crank_angle``: where the right crank starts [rad from top dead centre]; the
+        default, 45° forward, is where riders put the pedal to push off."""
         super().__init__(period_s)
+        self.initial_crank_angle = crank_angle % TWO_PI
         self.params = params
         self.model = LongitudinalModel(params)
         self.path = path
         self.integrator: Integrator = integrator
         self._cos = math.cos(path.heading)
         self._sin = math.sin(path.heading)
-        # Crank speed = wheel speed / G (G wheel revolutions per crank revolution).
-        self._crank_per_metre = params.wheel_radius * params.gear_ratio
+        # The crank turns 1/G of the wheel (G wheel revolutions per crank revolution).
+        self._metres_per_crank_radian = params.wheel_radius * params.gear_ratio
         # On a flat or uphill road a bicycle at rest with no drive stays at rest.
         self._holds_at_rest = self.model.acceleration(0.0, 0.0, 0.0) <= 0.0
 
@@ -53,6 +69,7 @@ class BicycleLongitudinal(Component):
         self.bus = ctx.bus
         self.s = 0.0
         self.speed = 0.0
+        self.crank_angle = self.initial_crank_angle
         self._rest_is_published = True
         self._publish(0.0, 0.0)
 
@@ -63,11 +80,22 @@ class BicycleLongitudinal(Component):
         if torque <= 0.0 and previous_speed == 0.0 and self._rest_is_published and self._holds_at_rest:
             return  # held at rest with no drive: nothing on the bus would change
         drive = self.model.drive_force(torque)
-        self.s, self.speed = self.model.advance(self.s, self.speed, drive,
-                                                bus["rider.brake_force"], self.period_s,
-                                                integrator=self.integrator)
+        s0 = self.s
+        self.s, self.speed = self.model.advance(s0, previous_speed, drive, self._brake_force(),
+                                                self.period_s, integrator=self.integrator)
+        self._turn_cranks(torque, self.s - s0)
         self._rest_is_published = self.speed == 0.0 and previous_speed == 0.0
         self._publish(drive, (self.speed - previous_speed) / self.period_s)
+
+    def _brake_force(self) -> float:
+        bus = self.bus
+        force: float = bus["rider.front_brake_force"] + bus["rider.rear_brake_force"]
+        return force
+
+    def _turn_cranks(self, torque: float, distance: float) -> None:
+        """Engaged, the cranks turn 1/G of the wheel's turn; freewheeling, they stay."""
+        if torque > 0.0:
+            self.crank_angle = (self.crank_angle + distance / self._metres_per_crank_radian) % TWO_PI
 
     def _publish(self, drive: float, accel: float) -> None:
         bus = self.bus
@@ -77,7 +105,8 @@ class BicycleLongitudinal(Component):
         bus["bike.x"] = self.path.start_x + self.s * self._cos
         bus["bike.y"] = self.path.start_y + self.s * self._sin
         bus["bike.heading"] = self.path.heading
-        bus["bike.cadence"] = self.speed / self._crank_per_metre
+        bus["bike.cadence"] = self.speed / self._metres_per_crank_radian
+        bus["bike.crank_angle"] = self.crank_angle
         bus["bike.drive_force"] = drive
 
 
@@ -138,11 +167,12 @@ class WhippleBicycle(BicycleLongitudinal):
         drive = self.model.drive_force(torque)
         travelled0 = self.travelled
         self.travelled, self.speed = self.model.advance(
-            travelled0, speed0, drive, bus["rider.brake_force"], self.period_s,
+            travelled0, speed0, drive, self._brake_force(), self.period_s,
             integrator=self.integrator)
+        distance = self.travelled - travelled0
+        self._turn_cranks(torque, distance)
         steer0 = self.state[1]
         self.state = _UPRIGHT if supported else self._step_lateral(speed0)
-        distance = self.travelled - travelled0
         yaw_change = self.lateral.heading_change(distance, steer0, self.state[1])
         heading = self.path.heading - (self.yaw + 0.5 * yaw_change)  # yaw is clockwise
         self.rear_x += distance * math.cos(heading)
@@ -184,7 +214,8 @@ class WhippleBicycle(BicycleLongitudinal):
         bus["bike.x"] = front_x
         bus["bike.y"] = front_y
         bus["bike.heading"] = heading
-        bus["bike.cadence"] = self.speed / self._crank_per_metre
+        bus["bike.cadence"] = self.speed / self._metres_per_crank_radian
+        bus["bike.crank_angle"] = self.crank_angle
         bus["bike.drive_force"] = drive
         lean, steer, lean_rate, steer_rate = self.state
         bus["bike.lean"] = lean

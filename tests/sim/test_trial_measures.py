@@ -158,3 +158,35 @@ trials:
     assert max(abs(i["steer_torque"]) for i in inputs) > 0.1
     assert max(abs(s["lean"]) for s in states) > math.radians(0.05)
     assert loaded.steering is not None
+
+
+def test_a_rider_whose_torque_varies_over_the_pedal_stroke_logs_it_with_the_crank_angle(
+        tmp_path: Path) -> None:
+    """T = T̄·(1 − a·cos 2θ): the logged torques span T̄(1 ± a) and follow the logged
+    crank angle; the mean torque still gets the rider across."""
+    torque, ripple = 60.0, 0.5
+    path = experiment_file(
+        tmp_path,
+        rider=f"{{critical_gap: 3.0, reaction_time: 0.2, pedal_torque: {torque}, "
+              f"max_cadence_rpm: 200, torque_ripple: {ripple}, period: 0.001}}",
+        lanes="""      near: {lag: 4.0, gaps: [], speed: 8.0}
+      far: {lag: 5.0, gaps: [], speed: 8.0}""",
+    )
+    _loaded, result = run(path, tmp_path)
+    assert result.summary["outcome"] == "cleared"
+    trial = read_trial(result.path, topics=["/bike/state", "/rider/input"])
+    bike = {stamp: state for stamp, state in trial.topic("/bike/state")}
+    pushing = [(stamp, rider["pedal_torque"]) for stamp, rider in trial.topic("/rider/input")
+               if rider["pedal_torque"] > 0]
+    assert len(pushing) > 100
+    torques = [value for _stamp, value in pushing]
+    assert min(torques) >= torque * (1 - ripple) - 1e-9
+    assert max(torques) <= torque * (1 + ripple) + 1e-9
+    assert max(torques) - min(torques) > 0.9 * 2 * ripple * torque
+    # The rider steps before the bicycle in each 1 ms tick, so the torque logged with a
+    # state was set from the crank angle one tick earlier, at most one tick's turn Δθ
+    # back; |dT/dθ| ≤ 2·a·T̄ bounds the difference that makes.
+    tick_turn = max(state["cadence"] for state in bike.values()) * 1e-3
+    for stamp, value in pushing:
+        expected = torque * (1 - ripple * math.cos(2 * bike[stamp]["crank_angle"]))
+        assert abs(value - expected) <= 2 * ripple * torque * tick_turn + 1e-9
