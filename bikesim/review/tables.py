@@ -6,7 +6,8 @@ from collections.abc import Mapping
 from typing import Any
 
 RESULT_COLUMNS = ("trial", "outcome", "accepted gap (designed→achieved)", "start delay",
-                  "crossing time", "time to spare", "max |achieved−designed|")
+                  "crossing time", "time to spare", "closest: distance, TTC",
+                  "max |achieved−designed|")
 
 
 def _seconds(value: float | None, digits: int = 3) -> str:
@@ -22,6 +23,12 @@ def _accepted(accepted: Mapping[str, Any] | None) -> str:
     if designed is None:
         return f"{accepted['lane']} {label} (open)"
     return f"{accepted['lane']} {label} {designed:.3f}→{_seconds(achieved)}"
+
+
+def _closest(lane: Mapping[str, Any]) -> str:
+    distance, ttc = lane.get("min_distance"), lane.get("min_ttc")
+    return (("—" if distance is None else f"{distance['value']:.2f} m") + " / "
+            + ("—" if ttc is None else _seconds(ttc["value"], 2)))
 
 
 GAP_COLUMNS = ("lane", "definition", "designed: lag, gaps", "achieved: lag, gaps")
@@ -43,6 +50,7 @@ def result_row(trial: int, summary: Mapping[str, Any]) -> list[str]:
     """The cells of one trial's results row, in :data:`RESULT_COLUMNS` order."""
     lanes = summary["lanes"]
     spare = ", ".join(f"{lane['lane']} {_seconds(lane['time_to_spare'], 2)}" for lane in lanes)
+    closest = ", ".join(f"{lane['lane']} {_closest(lane)}" for lane in lanes)
     errors = [lane["max_timing_error"] for lane in lanes if lane["max_timing_error"] is not None]
     return [
         str(trial),
@@ -51,5 +59,6 @@ def result_row(trial: int, summary: Mapping[str, Any]) -> list[str]:
         _seconds(summary["start_delay"]),
         _seconds(summary["crossing_time"]),
         spare,
+        closest,
         "—" if not errors else f"{max(errors) * 1e3:.3f} ms",
     ]

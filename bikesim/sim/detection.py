@@ -1,4 +1,5 @@
-"""Event detection: the bicycle starting, entering and leaving lanes, and collisions."""
+"""Event detection: the bicycle starting, entering and leaving lanes, collisions, and how
+close it came to the traffic."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from collections.abc import Sequence
 from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.events import crossing_stamp_ns
 from bikesim.sim.phases import lane_phase
+from bikesim.sim.proximity import ProximityMeter
 from bikesim.traffic.component import TrafficFrame
 from bikesim.traffic.geometry import Footprint, LaneCrossing, footprints_overlap, sumo_angle_to_heading
 
@@ -21,7 +23,10 @@ class CrossingDetector(Component):
     Lane entry is the bicycle's front crossing a lane's near edge; lane exit is
     its rear crossing the far edge; both are interpolated inside the tick.
     Collisions are overlaps of oriented footprints, checked whenever the
-    traffic has a state at the same time as the bicycle.
+    traffic has a state at the same time as the bicycle; at those times too,
+    once the bicycle moves, the minimum distance and time-to-collision per lane
+    are updated (:class:`~bikesim.sim.proximity.ProximityMeter`) and recorded at
+    the end as one ``closest_approach`` event per lane.
     """
 
     role = "event_detection"
@@ -53,6 +58,8 @@ class CrossingDetector(Component):
         self.events = ctx.events
         self.phases = ctx.phases
         self.dt_ns = ctx.clock.dt_ns
+        self.proximity = ProximityMeter([c.name for c in self.crossings], self.bike_length,
+                                        self.bike_width)
         self.moving = False
         self.next_entry = 0
         self.next_exit = 0
@@ -86,9 +93,21 @@ class CrossingDetector(Component):
             return
         self.previous_s, self.previous_speed = s, speed
         frame: TrafficFrame = bus["traffic.frame"]
-        if (frame.stamp_ns == (tick + 1) * self.dt_ns and self._road_from < s
-                and rear < self._road_to):
-            self._check_collisions(frame, frame.stamp_ns)
+        if frame.stamp_ns != (tick + 1) * self.dt_ns or not self.moving:
+            return
+        heading = bus["bike.heading"]
+        ux, uy = math.cos(heading), math.sin(heading)
+        half = 0.5 * self.bike_length
+        bike: Footprint = (bus["bike.x"] - half * ux, bus["bike.y"] - half * uy, heading,
+                           self.bike_length, self.bike_width)
+        self.proximity.observe(frame.stamp_ns, bike, (speed * ux, speed * uy), frame.vehicles)
+        if self._road_from < s and rear < self._road_to:
+            self._check_collisions(frame, bike)
+
+    def finish(self, ctx: TrialContext, end_tick: int) -> None:
+        for lane in self.crossings:
+            self.events.record("closest_approach", end_tick * self.dt_ns, lane=lane.name,
+                               **self.proximity.lane_fields(lane.name))
 
     def _enter_lanes(self, tick: int, s0: float, s: float) -> None:
         crossings = self.crossings
@@ -117,13 +136,12 @@ class CrossingDetector(Component):
         self._exit_at = crossings[self.next_exit].far_edge
         return False
 
-    def _check_collisions(self, frame: TrafficFrame, stamp_ns: int) -> None:
+    def _check_collisions(self, frame: TrafficFrame, bike: Footprint) -> None:
         bus = self.bus
-        heading = bus["bike.heading"]
+        stamp_ns = frame.stamp_ns
+        heading = bike[2]
         ux, uy = math.cos(heading), math.sin(heading)
         half = 0.5 * self.bike_length
-        bike: Footprint = (bus["bike.x"] - half * ux, bus["bike.y"] - half * uy, heading,
-                           self.bike_length, self.bike_width)
         # Where the bicycle's centre lies along each lane: a vehicle whose centre is
         # further along the lane than both bounding radii cannot touch it, at any
         # crossing angle (along-lane distance never exceeds the true distance).

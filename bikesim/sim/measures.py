@@ -64,6 +64,7 @@ def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[Stre
         leads = passes if design.gap_definition == "rear_to_front" else arrivals
         gaps = [_difference(arrivals[i + 1], leads[i]) for i in range(len(design.gaps))]
         entry_event = _first(events, "lane_entry", lane=design.lane)
+        closest = _first(events, "closest_approach", lane=design.lane) or {}
         exit_event = _first(events, "lane_exit", lane=design.lane)
         entry = None if entry_event is None else float(entry_event["t"])
         exit_ = None if exit_event is None else float(exit_event["t"])
@@ -85,6 +86,9 @@ def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[Stre
             "arrivals": {"designed": design.arrivals(), "achieved": arrivals},
             "max_timing_error": max(errors) if errors else None,
             "entry": entry, "exit": exit_, "accepted": accepted, "time_to_spare": spare,
+            **{f"min_{name}": None if closest.get(f"min_{name}") is None else {
+                "value": closest[f"min_{name}"], "t": closest[f"min_{name}_t"],
+                "vehicle": closest[f"min_{name}_vehicle"]} for name in ("distance", "ttc")},
         })
     start = _first(events, "start_moving")
     first_lane = lanes[0] if lanes else None

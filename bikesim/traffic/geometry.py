@@ -157,3 +157,70 @@ def footprints_overlap(a: Footprint, b: Footprint) -> bool:
 def sumo_angle_to_heading(angle_deg: float) -> float:
     """SUMO navigation angle (deg, 0 = north, clockwise) to a mathematical heading [rad]."""
     return math.radians(90.0 - angle_deg)
+
+
+def footprint_corners(f: Footprint) -> tuple[tuple[float, float], ...]:
+    """The four corners of an oriented rectangle, counter-clockwise."""
+    x, y, heading, length, width = f
+    c, s = math.cos(heading), math.sin(heading)
+    hl, hw = 0.5 * length, 0.5 * width
+    return tuple((x + i * hl * c - j * hw * s, y + i * hl * s + j * hw * c)
+                 for i, j in ((1, 1), (-1, 1), (-1, -1), (1, -1)))
+
+
+def _point_segment_distance(px: float, py: float, ax: float, ay: float, bx: float, by: float,
+                            ) -> float:
+    dx, dy = bx - ax, by - ay
+    t = ((px - ax) * dx + (py - ay) * dy) / (dx * dx + dy * dy)
+    t = min(1.0, max(0.0, t))
+    return math.hypot(px - ax - t * dx, py - ay - t * dy)
+
+
+def footprint_distance(a: Footprint, b: Footprint) -> float:
+    """Shortest distance between two oriented rectangles [m]; 0 when they overlap.
+
+    Two disjoint convex polygons are closest at a corner of one and an edge of the other.
+    """
+    if footprints_overlap(a, b):
+        return 0.0
+    corners_a, corners_b = footprint_corners(a), footprint_corners(b)
+    best = math.inf
+    for points, polygon in ((corners_a, corners_b), (corners_b, corners_a)):
+        for px, py in points:
+            for k in range(4):
+                (ax, ay), (bx, by) = polygon[k], polygon[(k + 1) % 4]
+                best = min(best, _point_segment_distance(px, py, ax, ay, bx, by))
+    return best
+
+
+def time_to_overlap(a: Footprint, a_velocity: tuple[float, float], b: Footprint,
+                    b_velocity: tuple[float, float], horizon: float) -> float:
+    """Time-to-collision [s]: when the rectangles would first overlap if both kept their
+    velocity [m/s] and heading; 0 if they overlap now, inf if not within ``horizon`` [s].
+
+    Exact for straight-line motion: on each separating axis (the rectangles' four edge
+    normals) the projections approach linearly, so the times they overlap on that axis
+    form an interval, and the rectangles overlap when all four intervals do.
+    """
+    ax, ay, ah, al, aw = a
+    bx, by, bh, bl, bw = b
+    dx, dy = bx - ax, by - ay
+    wx, wy = b_velocity[0] - a_velocity[0], b_velocity[1] - a_velocity[1]
+    ca, sa, cb, sb = math.cos(ah), math.sin(ah), math.cos(bh), math.sin(bh)
+    enter, leave = 0.0, horizon
+    for nx, ny in ((ca, sa), (-sa, ca), (cb, sb), (-sb, cb)):
+        reach = 0.5 * (al * abs(ca * nx + sa * ny) + aw * abs(-sa * nx + ca * ny)
+                       + bl * abs(cb * nx + sb * ny) + bw * abs(-sb * nx + cb * ny))
+        gap = dx * nx + dy * ny
+        closing = wx * nx + wy * ny
+        if closing == 0.0:
+            if abs(gap) > reach:
+                return math.inf
+            continue
+        t1, t2 = (-reach - gap) / closing, (reach - gap) / closing
+        if t1 > t2:
+            t1, t2 = t2, t1
+        enter, leave = max(enter, t1), min(leave, t2)
+        if enter > leave:
+            return math.inf
+    return enter
