@@ -22,10 +22,20 @@ PresetName = Literal["Hank20in", "Hank24in", "Hank26in"]
 
 class TrafficSettings(StrictModel):
     """scenario: a folder under ``traffic/`` (found from the experiment file's folder
-    upwards); step_length: SUMO's step [s], an integer multiple of the base step."""
+    upwards); step_length: SUMO's step [s], an integer multiple of the base step.
+
+    ego: whether the rider's bicycle is a vehicle in SUMO while it is on the road:
+    ``off``; ``non_yielding`` (SUMO sees it, the designed vehicles ignore it, so every
+    designed arrival stays exact); ``yielding`` (SUMO's car-following acts: a car
+    brakes for a bicycle in its lane, and its achieved gaps differ from the design).
+    on_collision: ``end_trial`` (the outcome is ``collision``) or ``log`` (every
+    collision is an event and the trial goes on).
+    """
 
     scenario: str = Field(min_length=1)
     step_length: float = Field(0.01, gt=0, le=1.0)
+    ego: Literal["off", "non_yielding", "yielding"] = "non_yielding"
+    on_collision: Literal["end_trial", "log"] = "end_trial"
 
 
 WhipplePresetName = Literal["Meijaard2007", "Meijaard2007Scaled20in", "Meijaard2007Scaled24in",
