@@ -4,6 +4,10 @@
 name the experiment uses and the SUMO lane id) and the rider's kerb position and
 heading. The network is built with netconvert (see :mod:`bikesim.traffic.netbuild`)
 and the crossing geometry is computed from the built ``.net.xml``.
+
+Instead of ``network:`` and ``rider:``, a ``scenario.yaml`` may hold a
+``parametric:`` block: a straight street that bikesim generates from its
+settings, with lane names by crossing order (see :mod:`bikesim.traffic.parametric`).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from bikesim.traffic.geometry import (
 )
 from bikesim.traffic.netbuild import build_network
 from bikesim.traffic.network import LaneShape, read_lanes
+from bikesim.traffic.parametric import ParametricScenarioFile, build_street, read_parametric
 
 SCENARIO_FILE = "scenario.yaml"
 
@@ -72,28 +77,36 @@ class Scenario:
         raise KeyError(lane_name)
 
 
-def read_scenario_file(folder: Path) -> tuple[YamlDocument, ScenarioFile]:
+def read_scenario_file(folder: Path) -> tuple[YamlDocument, ScenarioFile | ParametricScenarioFile]:
     if not folder.is_dir():
         raise InputError("no such scenario folder", file=folder)
     document = load_yaml(folder / SCENARIO_FILE)
+    if isinstance(document.data, dict) and "parametric" in document.data:
+        return document, read_parametric(document)
     return document, validate_document(document, ScenarioFile)
 
 
 def load_scenario(folder: Path, cache_dir: Path | None = None) -> Scenario:
     """Read ``scenario.yaml``, build the network and compute where the rider crosses."""
     document, spec = read_scenario_file(folder)
-    inputs = {"nodes": spec.network.nodes, "edges": spec.network.edges}
-    if spec.network.types is not None:
-        inputs["types"] = spec.network.types
-    for key, name in inputs.items():
-        if not (folder / name).is_file():
-            raise document.error("network file not found", ("network", key), value=name)
-    net_file = build_network(folder, inputs, cache_dir=cache_dir)
+    if isinstance(spec, ParametricScenarioFile):
+        street = build_street(document, folder.name, spec, cache_dir)
+        net_file, lane_names = street.net_file, street.lanes
+        start, heading_deg = street.start, street.heading_deg
+    else:
+        inputs = {"nodes": spec.network.nodes, "edges": spec.network.edges}
+        if spec.network.types is not None:
+            inputs["types"] = spec.network.types
+        for key, name in inputs.items():
+            if not (folder / name).is_file():
+                raise document.error("network file not found", ("network", key), value=name)
+        net_file = build_network(folder, inputs, cache_dir=cache_dir)
+        lane_names, start, heading_deg = spec.lanes, spec.rider.start, spec.rider.heading_deg
     lanes = read_lanes(net_file)
-    path = RiderPath(spec.rider.start[0], spec.rider.start[1], math.radians(spec.rider.heading_deg))
+    path = RiderPath(start[0], start[1], math.radians(heading_deg))
     found: list[tuple[float, str, LaneShape, float, float]] = []
     seen: dict[str, str] = {}
-    for name, sumo_lane in spec.lanes.items():
+    for name, sumo_lane in lane_names.items():
         if sumo_lane in seen:
             raise document.error(f"lane {seen[sumo_lane]!r} already names this SUMO lane",
                                  ("lanes", name), value=sumo_lane)
@@ -125,5 +138,5 @@ def load_scenario(folder: Path, cache_dir: Path | None = None) -> Scenario:
         ))
     if crossings[0].near_edge <= 0:
         raise document.error("the rider starts inside a lane; place the start before the kerb",
-                             ("rider", "start"), value=list(spec.rider.start))
+                             ("rider", "start"), value=list(start))
     return Scenario(folder.name, folder, net_file, path, tuple(crossings))
