@@ -38,7 +38,7 @@ TRIAL_EVENTS = ChannelSpec("/trial/events", "bikesim.TrialEvent", _object(
     {
         "kind": {"type": "string", "description": "phase, vehicle_arrive, vehicle_pass, "
                  "gap_presented, decision, start_moving, lane_entry, lane_exit, collision, "
-                 "closest_approach"},
+                 "sumo_collision, closest_approach"},
         "t": _number("event time since the trial started [s], interpolated inside the step"),
     },
     additional=True,

@@ -34,9 +34,13 @@ class CrossingDetector(Component):
     reads = ("bike.s", "bike.speed", "bike.x", "bike.y", "bike.heading", "traffic.frame")
 
     def __init__(self, crossings: Sequence[LaneCrossing], bike_length: float, bike_width: float,
-                 period_s: float, *, vehicle_overhang: float = 0.0) -> None:
-        """``vehicle_overhang`` [m]: how far the widest vehicle reaches beyond its lane's edge."""
+                 period_s: float, *, vehicle_overhang: float = 0.0,
+                 end_on_collision: bool = True) -> None:
+        """``vehicle_overhang`` [m]: how far the widest vehicle reaches beyond its lane's edge;
+        ``end_on_collision``: a collision ends the trial, or (False) is recorded, once per
+        vehicle, while the trial goes on."""
         super().__init__(period_s)
+        self.end_on_collision = end_on_collision
         self.crossings = tuple(crossings)
         self.bike_length = bike_length
         self.bike_width = bike_width
@@ -61,6 +65,7 @@ class CrossingDetector(Component):
         self.proximity = ProximityMeter([c.name for c in self.crossings], self.bike_length,
                                         self.bike_width)
         self.moving = False
+        self.collided: set[str] = set()
         self.next_entry = 0
         self.next_exit = 0
         self._entry_at = self.crossings[0].near_edge  # s at which the next lane is entered
@@ -156,10 +161,12 @@ class CrossingDetector(Component):
             vx, vy = math.cos(vehicle_heading), math.sin(vehicle_heading)
             footprint: Footprint = (x - 0.5 * length * vx, y - 0.5 * length * vy,
                                     vehicle_heading, length, width)
-            if footprints_overlap(bike, footprint):
+            if vehicle_id not in self.collided and footprints_overlap(bike, footprint):
                 speed = bus["bike.speed"]
                 relative = math.hypot(vehicle_speed * vx - speed * ux, vehicle_speed * vy - speed * uy)
+                self.collided.add(vehicle_id)
                 self.events.record("collision", stamp_ns, vehicle=vehicle_id, lane=lane,
                                    relative_speed=relative)
-                self.phases.end("collision", stamp_ns, f"hit by {vehicle_id}")
-                return
+                if self.end_on_collision:
+                    self.phases.end("collision", stamp_ns, f"hit by {vehicle_id}")
+                    return

@@ -101,7 +101,8 @@ def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[Stre
     crossing_time = None
     if lanes:
         crossing_time = _difference(lanes[-1]["exit"], lanes[0]["entry"])
-    collision = _first(events, "collision")
+    collisions = [dict(event) for event in events if event["kind"] == "collision"]
+    sumo_collisions = [dict(event) for event in events if event["kind"] == "sumo_collision"]
     decision = _first(events, "decision")
     return {
         "outcome": outcome,
@@ -114,5 +115,7 @@ def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[Stre
         "start_moving": None if start is None else start["t"],
         "decision": None if decision is None else dict(decision),
         "crossing_time": crossing_time,
-        "collision": None if collision is None else dict(collision),
+        "collision": collisions[0] if collisions else None,
+        "collisions": collisions,
+        "sumo_collisions": sumo_collisions,
     }

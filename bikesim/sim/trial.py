@@ -23,7 +23,7 @@ from bikesim.sim.master import Master
 from bikesim.sim.measures import compute_measures
 from bikesim.sim.phases import PhaseMachine
 from bikesim.sim.signals import SignalBus
-from bikesim.traffic.component import GapControlledTraffic
+from bikesim.traffic.component import Ego, GapControlledTraffic
 from bikesim.traffic.streams import PlannedVehicle, plan_stream
 from bikesim.traffic.sumo import SumoSimulation, sumo_version
 from bikesim.vehicles.bicycle import BicycleLongitudinal, WhippleBicycle
@@ -88,9 +88,12 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
     started = datetime.now(UTC).isoformat()
     rider = experiment.rider
     with TrialWriter(out_file) as writer:
-        with SumoSimulation(scenario.net_file, step_ns,
-                            seed=int(rng.integers(0, 2**31 - 1))) as simulation:
-            traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles)
+        traffic_settings = experiment.traffic
+        ego = (None if traffic_settings.ego == "off" else
+               Ego(traffic_settings.ego, experiment.bicycle.length, experiment.bicycle.width))
+        with SumoSimulation(scenario.net_file, step_ns, seed=int(rng.integers(0, 2**31 - 1)),
+                            report_collisions=ego is not None) as simulation:
+            traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego)
             synthetic = CriticalGapRider(
                 CriticalGapParams(rider.critical_gap, rider.reaction_time, rider.pedal_torque,
                                   rider.max_cadence_rpm, torque_ripple=rider.torque_ripple),
@@ -107,7 +110,8 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 traffic,
                 CrossingDetector(scenario.crossings, experiment.bicycle.length,
                                  experiment.bicycle.width, clock.dt,
-                                 vehicle_overhang=_vehicle_overhang(loaded, vehicles)),
+                                 vehicle_overhang=_vehicle_overhang(loaded, vehicles),
+                                 end_on_collision=traffic_settings.on_collision == "end_trial"),
                 recorder,
             ]
             master = Master(ctx, components)

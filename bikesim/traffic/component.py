@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 from bikesim.errors import SumoError
 from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.events import EventLog, crossing_stamp_ns
 from bikesim.traffic.geometry import LaneCrossing
 from bikesim.traffic.streams import VEHICLE_TYPES, PlannedVehicle
-from bikesim.traffic.sumo import SumoSimulation
+from bikesim.traffic.sumo import (
+    EGO_ID,
+    SPEED_MODE_KEEP_SPEED,
+    SPEED_MODE_YIELD,
+    YIELDING_MIN_GAP,
+    SumoSimulation,
+)
 
 _LANE_POS = 86  # libsumo.VAR_LANEPOSITION, see sumo.VEHICLE_VARIABLES
 
@@ -59,16 +67,36 @@ def vehicle_type_id(vehicle_type: str, length: float, width: float) -> str:
     return f"{vehicle_type}-{length!r}x{width!r}"
 
 
+@dataclass(frozen=True, slots=True)
+class Ego:
+    """The rider's bicycle as a SUMO vehicle while it is on the road.
+
+    ``mode``: ``non_yielding``, the designed vehicles ignore it and keep their exact
+    arrivals; ``yielding``, they follow SUMO's car-following model and brake for it.
+    ``length``/``width``: the bicycle's footprint [m].
+    """
+
+    mode: Literal["non_yielding", "yielding"]
+    length: float
+    width: float
+
+
+EGO_TYPE = "bikesim.ego"
+EGO_ROUTE = "route.ego"
+
+
 def load_stream(simulation: SumoSimulation, crossings: Iterable[LaneCrossing],
-                plan: Iterable[PlannedVehicle]) -> None:
-    """Define the vehicle types and routes and queue every planned vehicle in SUMO."""
+                plan: Iterable[PlannedVehicle], *, yielding: bool = False) -> None:
+    """Define the vehicle types and routes and queue every planned vehicle in SUMO; with
+    ``yielding`` they follow SUMO's car-following model instead of their exact speeds."""
     vehicles = sorted(plan, key=lambda v: (v.depart_step, -v.depart_pos))
     by_lane = {crossing.name: crossing for crossing in crossings}
     for vehicle_type, length, width in sorted({(v.vehicle_type, v.length, v.width)
                                                for v in vehicles}):
         simulation.define_vehicle_type(vehicle_type_id(vehicle_type, length, width),
                                        length=length, width=width,
-                                       colour=VEHICLE_TYPES[vehicle_type].colour)
+                                       colour=VEHICLE_TYPES[vehicle_type].colour,
+                                       min_gap=YIELDING_MIN_GAP if yielding else 0.0)
     for crossing in by_lane.values():
         simulation.add_route(f"route.{crossing.name}", [crossing.sumo_edge])
     for vehicle in vehicles:
@@ -77,7 +105,8 @@ def load_stream(simulation: SumoSimulation, crossings: Iterable[LaneCrossing],
                                                        vehicle.width),
                                depart_step=vehicle.depart_step, depart_pos=vehicle.depart_pos,
                                speed=vehicle.speed,
-                               lane_index=by_lane[vehicle.lane].sumo_lane_index)
+                               lane_index=by_lane[vehicle.lane].sumo_lane_index,
+                               speed_mode=SPEED_MODE_YIELD if yielding else SPEED_MODE_KEEP_SPEED)
 
 
 class GapControlledTraffic(Component):
@@ -86,6 +115,14 @@ class GapControlledTraffic(Component):
     Each step it reads every vehicle through one subscription call, detects
     arrivals and passes at the conflict points (interpolated inside the SUMO
     step) and publishes a :class:`TrafficFrame` as ``traffic.frame``.
+
+    With an :class:`Ego`, the rider's bicycle is a SUMO vehicle (class bicycle)
+    from the moment its front enters the road until its rear leaves it: before
+    each SUMO step it is placed at the bicycle's pose, on the lane under its
+    centre, as a box as long as the footprint's extent along that lane (its
+    width, crossing at right angles) and as wide as its extent across it.
+    SUMO then reports the collisions it sees, recorded as ``sumo_collision``
+    events beside bikesim's own geometric ones.
     """
 
     role = "traffic"
@@ -93,9 +130,15 @@ class GapControlledTraffic(Component):
     writes = ("traffic.frame",)
 
     def __init__(self, simulation: SumoSimulation, crossings: Sequence[LaneCrossing],
-                 plan: Sequence[PlannedVehicle]) -> None:
+                 plan: Sequence[PlannedVehicle], *, ego: Ego | None = None) -> None:
         super().__init__(simulation.step_ns / 1e9)
         self.simulation = simulation
+        self.ego = ego
+        if ego is not None:
+            self.reads = ("bike.s", "bike.x", "bike.y", "bike.heading")
+            if not simulation.report_collisions:
+                raise SumoError("a simulation with the ego in it must report collisions")
+        self.crossing_order = tuple(crossings)
         self.crossings = {c.name: c for c in crossings}
         self.plan = {vehicle.vehicle_id: vehicle for vehicle in plan}
         conflict = {c.name: c.conflict_lane_pos for c in crossings}
@@ -112,18 +155,83 @@ class GapControlledTraffic(Component):
         for vehicle in plan:
             self._departures.setdefault(vehicle.depart_step, []).append(vehicle.vehicle_id)
         self._previous_pos: dict[str, float] = {}
+        self._ego_on_road = False
         self.steps_taken = 0
 
     def start(self, ctx: TrialContext) -> None:
         self.bus = ctx.bus
         self.events: EventLog = ctx.events
         self._dt_ns = ctx.clock.dt_ns
-        load_stream(self.simulation, self.crossings.values(), self.plan.values())
+        ego = self.ego
+        load_stream(self.simulation, self.crossings.values(), self.plan.values(),
+                    yielding=ego is not None and ego.mode == "yielding")
+        if ego is not None:
+            self._start_ego(ego)
         # SUMO's first step executes time 0 and inserts the vehicles departing then.
-        self._advance(expected_ns=0)
+        self.step(-1)
 
     def step(self, tick: int) -> None:
+        if self.ego is not None:
+            self._place_ego()
         self._advance(expected_ns=(tick + 1) * self._dt_ns)
+        if self._ego_on_road:
+            self._record_sumo_collisions()
+
+    def _start_ego(self, ego: Ego) -> None:
+        first = self.crossing_order[0]
+        sine = first.crossing_sine
+        cosine = math.sqrt(max(0.0, 1.0 - sine * sine))
+        along, across = (ego.length * cosine + ego.width * abs(sine),
+                         ego.length * abs(sine) + ego.width * cosine)
+        self.simulation.define_ego_type(EGO_TYPE, length=along, width=across)
+        self.simulation.add_route(EGO_ROUTE, [first.sumo_edge])
+        self._ego_half_along = 0.5 * along
+        self._road = (first.near_edge, self.crossing_order[-1].far_edge)
+        # Each lane's direction at its conflict point: the ego's SUMO front lies half
+        # its along-lane extent downstream of the footprint's centre.
+        self._lane_directions: dict[str, tuple[float, float, float]] = {}
+        for crossing in self.crossing_order:
+            _x, _y, angle = crossing.centreline.pose_at(crossing.conflict_lane_pos)
+            heading = math.radians(90.0 - angle)
+            self._lane_directions[crossing.name] = (math.cos(heading), math.sin(heading), angle)
+        self._sumo_collided: set[str] = set()
+
+    def _place_ego(self) -> None:
+        bus = self.bus
+        ego = self.ego
+        assert ego is not None
+        front = bus["bike.s"]
+        road_from, road_to = self._road
+        if front <= road_from or front - ego.length >= road_to:
+            if self._ego_on_road:
+                self.simulation.remove_ego()
+                self._ego_on_road = False
+            return
+        heading = bus["bike.heading"]
+        half = 0.5 * ego.length
+        centre_x = bus["bike.x"] - half * math.cos(heading)
+        centre_y = bus["bike.y"] - half * math.sin(heading)
+        centre_s = front - half
+        lane = next((c for c in self.crossing_order if centre_s < c.far_edge),
+                    self.crossing_order[-1])
+        dx, dy, angle = self._lane_directions[lane.name]
+        reach = self._ego_half_along
+        self.simulation.place_ego(EGO_TYPE, EGO_ROUTE, centre_x + reach * dx, centre_y + reach * dy,
+                                  angle, lane.sumo_edge, lane.sumo_lane_index)
+        self._ego_on_road = True
+
+    def _record_sumo_collisions(self) -> None:
+        stamp = self.bus["traffic.frame"].stamp_ns
+        for collider, victim, lane_id, _pos in self.simulation.collisions():
+            if EGO_ID not in (collider, victim):
+                continue
+            other = victim if collider == EGO_ID else collider
+            if other in self._sumo_collided:
+                continue
+            self._sumo_collided.add(other)
+            lane = self.plan[other].lane if other in self.plan else lane_id
+            self.events.record("sumo_collision", stamp, vehicle=other, lane=lane,
+                               sumo_lane=lane_id)
 
     def _advance(self, expected_ns: int, *, publish: bool = True) -> TrafficFrame:
         """Step SUMO, detect arrivals and passes, and (if ``publish``) put the frame on the bus."""
@@ -194,6 +302,10 @@ class GapControlledTraffic(Component):
         """
         if ctx.phases.outcome == "aborted":
             return  # the trial failed: do not keep driving a simulation in an unknown state
+        if self._ego_on_road:
+            # The trial is over; a bicycle left standing would hold up yielding traffic.
+            self.simulation.remove_ego()
+            self._ego_on_road = False
         end_ns = ctx.clock.stamp_ns(end_tick)
         passed = {event.data["vehicle"] for event in self.events.of_kind("vehicle_pass")}
         waiting = set(self.plan) - passed

@@ -28,6 +28,18 @@ VEHICLE_VARIABLES = (libsumo.VAR_LANEPOSITION,)
 # Speed mode 32: no safe-speed, acceleration, deceleration or right-of-way
 # checks, so a vehicle keeps exactly the speed it is given (the non-yielding mode).
 SPEED_MODE_KEEP_SPEED = 32
+# Speed mode 31, SUMO's default: safe speed, acceleration and deceleration limits and
+# right of way, so a vehicle brakes for one standing in its lane (the yielding mode).
+SPEED_MODE_YIELD = 31
+YIELDING_MIN_GAP = 2.5
+"""m; SUMO's default standstill gap, kept by yielding vehicles: a car that has stopped for
+the bicycle waits that far back, not touching it, and so cannot start into its rear."""
+# moveToXY's keepRoute 2: place the vehicle at exactly the given point, on whichever
+# lane is nearest (the hinted one when it fits), whatever its route.
+_MOVE_ANYWHERE = 2
+
+EGO_ID = "bikesim.ego"
+"""The SUMO id of the rider's bicycle."""
 
 _open_simulation: SumoSimulation | None = None
 
@@ -41,13 +53,16 @@ class SumoSimulation:
     """One SUMO run on ``net_file`` with step length ``step_ns`` [ns]."""
 
     def __init__(self, net_file: Path, step_ns: int, seed: int,
-                 extra_options: Sequence[str] = ()) -> None:
+                 extra_options: Sequence[str] = (), *, report_collisions: bool = False) -> None:
+        """``report_collisions``: let SUMO detect collisions (see :meth:`collisions`)."""
         if step_ns % 1_000_000:
             raise SumoError("SUMO's step length must be a whole number of milliseconds")
         self.net_file = net_file
         self.step_ns = step_ns
         self.seed = seed
         self.extra_options = tuple(extra_options)
+        self.report_collisions = report_collisions
+        self._ego: set[str] = set()
 
     def command(self) -> list[str]:
         return [
@@ -60,8 +75,11 @@ class SumoSimulation:
             "--duration-log.disable", "true",
             "--time-to-teleport", "-1",
             # Collisions are detected geometrically by bikesim; SUMO must not
-            # teleport or remove vehicles, which would break designed gaps.
-            "--collision.action", "none",
+            # teleport or remove vehicles, which would break designed gaps. "warn"
+            # detects and reports them only; "none" does not even look (cheaper).
+            "--collision.action", "warn" if self.report_collisions else "none",
+            # Only bodies touching are a collision, not a car closer than its minGap.
+            "--collision.mingap-factor", "0",
             # The speed is derived from the distance moved per step, which
             # holds for the Euler position update only.
             "--step-method.ballistic", "false",
@@ -97,8 +115,10 @@ class SumoSimulation:
 
     # --- setup -----------------------------------------------------------
     def define_vehicle_type(self, type_id: str, *, length: float, width: float,
-                            colour: tuple[int, int, int], vehicle_class: str = "passenger") -> None:
-        """A vehicle type that drives exactly at its given speed."""
+                            colour: tuple[int, int, int], vehicle_class: str = "passenger",
+                            min_gap: float = 0.0) -> None:
+        """A vehicle type that drives exactly at its given speed; ``min_gap`` [m] is the
+        standstill distance SUMO's car-following keeps to the vehicle ahead."""
         vt = libsumo.vehicletype
         vt.copy("DEFAULT_VEHTYPE", type_id)
         vt.setVehicleClass(type_id, vehicle_class)
@@ -111,22 +131,57 @@ class SumoSimulation:
         # A short minGap and tau let SUMO insert vehicles at designed gaps far
         # below its default insertion headway (~1.5 s); speed mode 32 keeps the
         # car-following model from acting on them afterwards.
-        vt.setMinGap(type_id, 0.0)
+        vt.setMinGap(type_id, min_gap)
         vt.setTau(type_id, 0.01)
 
     def add_route(self, route_id: str, edges: Sequence[str]) -> None:
         libsumo.route.add(route_id, list(edges))
 
     def add_vehicle(self, vehicle_id: str, *, route_id: str, type_id: str, depart_step: int,
-                    depart_pos: float, speed: float, lane_index: int = 0) -> None:
-        """Queue a vehicle to be inserted at SUMO step ``depart_step`` and keep ``speed``."""
+                    depart_pos: float, speed: float, lane_index: int = 0,
+                    speed_mode: int = SPEED_MODE_KEEP_SPEED) -> None:
+        """Queue a vehicle to be inserted at SUMO step ``depart_step`` and keep ``speed``
+        (exactly, at speed mode 32; as far as traffic allows, at 31)."""
         depart = depart_step * self.step_ns / 1e9
         libsumo.vehicle.add(vehicle_id, route_id, type_id, depart=f"{depart:.3f}",
                             departLane=str(lane_index), departPos=repr(depart_pos),
                             departSpeed=repr(speed))
-        libsumo.vehicle.setSpeedMode(vehicle_id, SPEED_MODE_KEEP_SPEED)
+        libsumo.vehicle.setSpeedMode(vehicle_id, speed_mode)
         libsumo.vehicle.setLaneChangeMode(vehicle_id, 0)
         libsumo.vehicle.setSpeed(vehicle_id, speed)
+
+    def define_ego_type(self, type_id: str, *, length: float, width: float) -> None:
+        """The rider's bicycle: SUMO class bicycle, ``length`` along the lane it is on and
+        ``width`` across it [m] (SUMO's vehicles are rectangles aligned with their lane)."""
+        vt = libsumo.vehicletype
+        vt.copy("DEFAULT_BIKETYPE", type_id)
+        vt.setLength(type_id, length)
+        vt.setWidth(type_id, width)
+        vt.setMinGap(type_id, 0.0)
+        vt.setColor(type_id, (0, 160, 80, 255))
+
+    def place_ego(self, type_id: str, route_id: str, x: float, y: float, angle_deg: float,
+                  edge: str, lane_index: int) -> None:
+        """Put the rider's bicycle with its front at (x, y) [m], SUMO angle ``angle_deg``,
+        on lane ``lane_index`` of ``edge``; it is added on its first placement and SUMO
+        applies the position at the next step."""
+        if EGO_ID not in self._ego:
+            libsumo.vehicle.add(EGO_ID, route_id, type_id, depart="now")
+            libsumo.vehicle.setSpeedMode(EGO_ID, 0)
+            self._ego.add(EGO_ID)
+        libsumo.vehicle.moveToXY(EGO_ID, edge, lane_index, x, y, angle_deg, _MOVE_ANYWHERE)
+
+    def remove_ego(self) -> None:
+        """Take the rider's bicycle out of SUMO (it has left the road)."""
+        if EGO_ID in self._ego:
+            libsumo.vehicle.remove(EGO_ID)
+            self._ego.discard(EGO_ID)
+
+    def collisions(self) -> list[tuple[str, str, str, float]]:
+        """(collider, victim, lane, position on the lane [m]) of the collisions SUMO
+        detected in the last step (needs ``report_collisions``)."""
+        return [(c.collider, c.victim, c.lane, float(c.pos))
+                for c in libsumo.simulation.getCollisions()]
 
     # --- stepping --------------------------------------------------------
     def step(self) -> int:
