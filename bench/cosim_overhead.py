@@ -4,7 +4,11 @@ Runs the demo's first trial with everything on (rider, bicycle dynamics at
 1 kHz, gap-controlled traffic, event detection, MCAP logging at 100 Hz), and,
 in the same process and run, bare libsumo stepping of the same network with
 the same vehicles for the same number of SUMO steps. The two alternate so that
-machine noise hits both alike; medians are reported. Prints JSON.
+machine noise hits both alike; medians are reported. Two more runs alternate
+with them: the traffic component alone (gap-controlled traffic reading, deriving
+and detecting, no bicycle) for the same SUMO steps, ``traffic_only_vs_bare_sumo``;
+and the full trial without the rider's bicycle in SUMO (``traffic.ego: off``),
+``overhead_vs_bare_sumo_ego_off``. Prints JSON.
 
     python bench/cosim_overhead.py [--repeats N] [--experiment FILE]
 """
@@ -12,16 +16,24 @@ machine noise hits both alike; medians are reported. Prints JSON.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from bikesim.protocol.load import LoadedExperiment, load_experiment
-from bikesim.sim.clock import seconds_to_ns
+from bikesim.sim.clock import Clock, seconds_to_ns
+from bikesim.sim.component import TrialContext
+from bikesim.sim.events import EventLog, EventQueue
+from bikesim.sim.master import Master
+from bikesim.sim.phases import PhaseMachine
+from bikesim.sim.signals import SignalBus
 from bikesim.sim.trial import planned_vehicles, run_trial
-from bikesim.traffic.component import load_stream
+from bikesim.traffic.component import GapControlledTraffic, load_stream
 from bikesim.traffic.sumo import SumoSimulation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,23 +62,52 @@ def bare_sumo(loaded: LoadedExperiment, steps: int) -> float:
     return time.perf_counter() - started
 
 
+def traffic_only(loaded: LoadedExperiment, steps: int) -> float:
+    """Wall seconds to run the traffic component alone for ``steps`` SUMO steps, in a
+    master whose base step is the SUMO step (so no idle bicycle ticks are counted)."""
+    plan = loaded.trials[0]
+    step_ns = seconds_to_ns(loaded.experiment.traffic.step_length)
+    events = EventLog()
+    ctx = TrialContext(Clock(step_ns), SignalBus(), EventQueue(), events,
+                       PhaseMachine(events, len(loaded.scenario.crossings)),
+                       np.random.default_rng(0))
+    started = time.perf_counter()
+    with SumoSimulation(loaded.scenario.net_file, step_ns, seed=0) as simulation:
+        traffic = GapControlledTraffic(simulation, loaded.scenario.crossings,
+                                       planned_vehicles(loaded, plan))
+        Master(ctx, [traffic]).run(max_ticks=steps - 1)  # start() takes the first step
+    return time.perf_counter() - started
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument("--experiment", type=Path, default=ROOT / "experiments" / "demo.yaml")
     args = parser.parse_args()
     loaded = load_experiment(args.experiment)
+    no_ego = dataclasses.replace(loaded, experiment=loaded.experiment.model_copy(update={
+        "traffic": loaded.experiment.traffic.model_copy(update={"ego": "off"})}))
     full: list[float] = []
     bare: list[float] = []
+    traffic: list[float] = []
+    full_no_ego: list[float] = []
     with tempfile.TemporaryDirectory() as folder:
         full_trial(loaded, Path(folder) / "warmup.mcap")
         for repeat in range(args.repeats):
             wall, steps, duration = full_trial(loaded, Path(folder) / f"trial-{repeat}.mcap")
             full.append(wall)
             bare.append(bare_sumo(loaded, steps))
+            traffic.append(traffic_only(loaded, steps))
+            full_no_ego.append(full_trial(no_ego, Path(folder) / f"no-ego-{repeat}.mcap")[0])
     ratios = [f / b for f, b in zip(full, bare, strict=True)]
+
+    def median_ratio(times: list[float]) -> float:
+        return round(statistics.median(t / b for t, b in zip(times, bare, strict=True)), 3)
+
     print(json.dumps({
         "overhead_vs_bare_sumo": round(statistics.median(ratios), 3),
+        "overhead_vs_bare_sumo_ego_off": median_ratio(full_no_ego),
+        "traffic_only_vs_bare_sumo": median_ratio(traffic),
         "realtime_factor": round(duration / statistics.median(full), 1),
         "full_trial_s_median": round(statistics.median(full), 4),
         "bare_sumo_s_median": round(statistics.median(bare), 4),

@@ -82,10 +82,13 @@ def assert_exact(designs: Sequence[StreamDesign], achieved: dict[str, dict[str, 
     return worst
 
 
-GAPS = (1.0, 1.2, 1.5, 2.0, 3.5, 5.0, 8.0)
+GAPS = (0.8, 1.0, 1.5, 2.0, 3.5, 5.0, 10.0)
 
 
-@pytest.mark.parametrize(("speed", "length"), list(itertools.product((5.0, 11.2, 20.0), (4.0, 7.5, 12.0))))
+# Speeds to 30 m/s on a street signed for 20: non-yielding vehicles (speed mode 32)
+# keep the speed they are given, whatever the limit.
+@pytest.mark.parametrize(("speed", "length"),
+                         list(itertools.product((5.0, 11.2, 20.0, 30.0), (3.5, 7.5, 15.0))))
 def test_designed_gaps_are_achieved_within_1_ms_in_both_lanes(street: Scenario, speed: float,
                                                                 length: float) -> None:
     near = StreamDesign("near", 1.5, GAPS, speed, "car", length, 1.8)
@@ -109,11 +112,11 @@ def test_one_second_gaps_of_twelve_metre_trucks_at_20_m_s_are_realised(street: S
 def test_random_stream_designs_are_achieved(street: Scenario, data: st.DataObject) -> None:
     designs = []
     for lane in ("near", "far"):
-        speed = data.draw(st.floats(5.0, 20.0), label=f"{lane} speed")
-        length = data.draw(st.floats(4.0, 12.0), label=f"{lane} length")
+        speed = data.draw(st.floats(5.0, 30.0), label=f"{lane} speed")
+        length = data.draw(st.floats(3.5, 15.0), label=f"{lane} length")
         definition = data.draw(st.sampled_from(["rear_to_front", "front_to_front"]))
-        low = 1.0 if definition == "rear_to_front" else length / speed + 1.0
-        gaps = data.draw(st.lists(st.floats(low, 8.0), min_size=1, max_size=6), label=f"{lane} gaps")
+        low = 0.8 if definition == "rear_to_front" else length / speed + 0.8
+        gaps = data.draw(st.lists(st.floats(low, 10.0), min_size=1, max_size=6), label=f"{lane} gaps")
         lag = data.draw(st.floats(0.0, 6.0), label=f"{lane} lag")
         designs.append(StreamDesign(lane, lag, tuple(gaps), speed, "car", length, 1.8,
                                     definition))
