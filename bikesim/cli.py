@@ -66,17 +66,23 @@ def run(
         help="Participant id from the experiment (default: the first listed).")] = None,
     out: Annotated[Path | None, typer.Option(
         help="Output folder (default: the experiment's output.folder).")] = None,
+    pace: Annotated[float | None, typer.Option(
+        help="Simulated seconds per wall-clock second (1 = real time; default: as fast as "
+             "possible).")] = None,
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial."""
-    _guarded(lambda: _run(file, participant, out))
+    _guarded(lambda: _run(file, participant, out, pace))
 
 
-def _run(file: Path, participant: str | None, out: Path | None) -> None:
+def _run(file: Path, participant: str | None, out: Path | None, pace: float | None) -> None:
     from bikesim.protocol.load import load_experiment
     from bikesim.record.session import SessionLog
     from bikesim.review.tables import GAP_COLUMNS, RESULT_COLUMNS, gap_rows, result_row
     from bikesim.sim.trial import run_trial
 
+    if pace is not None and not pace > 0:
+        raise InputError("must be > 0 (simulated seconds per wall-clock second)", field="--pace",
+                         value=pace, has_value=True)
     loaded = load_experiment(file)
     experiment = loaded.experiment
     who = participant if participant is not None else experiment.participants[0]
@@ -101,7 +107,7 @@ def _run(file: Path, participant: str | None, out: Path | None) -> None:
         path = folder / f"trial-{plan.index:03d}.mcap"
         session.append("trial_start", trial=plan.index, file=path.name)
         stderr.print(f"trial {plan.index}/{len(loaded.trials)} …", highlight=False)
-        result = run_trial(loaded, plan, who, path)
+        result = run_trial(loaded, plan, who, path, pace=pace)
         session.append("trial_end", trial=plan.index, file=path.name,
                        outcome=result.summary["outcome"], reason=result.summary["reason"])
         table.add_row(*result_row(plan.index, result.summary))
@@ -116,6 +122,24 @@ def _run(file: Path, participant: str | None, out: Path | None) -> None:
     stdout.print(table)
     stdout.print(gaps)
     stdout.print(f"trial files: {folder}")
+
+
+@app.command()
+def recover(
+    partial: Annotated[Path, typer.Argument(help="A trial-NNN.mcap.partial left by a crash.")],
+    out: Annotated[Path | None, typer.Option(
+        help="Where to write the recovered trial (default: its final name, trial-NNN.mcap).")
+    ] = None,
+) -> None:
+    """Turn the readable part of a crashed trial's .partial file into a complete trial file."""
+    def action() -> None:
+        from bikesim.record.recover import recover as recover_file
+
+        done = recover_file(partial, out)
+        stdout.print(f"{done.path}: {done.messages} messages up to {done.last_time:.3f} s, "
+                     f"outcome aborted" + (f"; the damaged tail was dropped ({done.damaged_tail})"
+                                           if done.damaged_tail else ""))
+    _guarded(action)
 
 
 @app.command()

@@ -94,9 +94,10 @@ class TrialWriter:
     trial started.
     """
 
-    def __init__(self, final_path: Path) -> None:
+    def __init__(self, final_path: Path, working_path: Path | None = None) -> None:
+        """``working_path``: where the file grows until finished (``<final>.partial``)."""
         self.final_path = final_path
-        self.partial = partial_path(final_path)
+        self.partial = working_path if working_path is not None else partial_path(final_path)
         self._context = foxglove.Context()
         self._writer: Any = None
         self._channels: list[Any] = []

@@ -19,7 +19,8 @@ RIDER_FIELDS = ("pedal_torque", "front_brake_force", "rear_brake_force")
 """``/rider/input`` fields every rider has; a steering rider adds its steer inputs."""
 
 CHECKPOINT_NS = NS_PER_S
-"""Flush and fsync once per simulated second."""
+"""Flush and fsync once per simulated second, and whenever the trial's phase changes
+(the moments a researcher least wants to lose)."""
 
 
 def _tuple_getter(keys: tuple[str, ...]) -> Callable[[SignalBus], tuple[Any, ...]]:
@@ -75,8 +76,8 @@ class TrialRecorder(Component):
     def step(self, tick: int) -> None:
         stamp = (tick + 1) * self.dt_ns
         self._sample(stamp)
-        self._drain_events()
-        if stamp - self._last_checkpoint_ns >= CHECKPOINT_NS:
+        phase_changed = self._drain_events()
+        if phase_changed or stamp - self._last_checkpoint_ns >= CHECKPOINT_NS:
             self.writer.checkpoint()
             self._last_checkpoint_ns = stamp
 
@@ -106,10 +107,14 @@ class TrialRecorder(Component):
         writer.write(self.traffic_channel, stamp, {"t": frame.stamp_ns / 1e9, "vehicles": frame.vehicles})
         self._last_sample_ns = stamp
 
-    def _drain_events(self) -> None:
+    def _drain_events(self) -> bool:
+        """Write the new events; True if a phase changed among them."""
         events = self.events
         if self._events_written == len(events):
-            return
+            return False
+        phase_changed = False
         for event in events[self._events_written:]:
             self.writer.write(self.events_channel, event.stamp_ns, event.as_message())
+            phase_changed = phase_changed or event.kind == "phase"
         self._events_written = len(events)
+        return phase_changed

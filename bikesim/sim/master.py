@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -45,20 +46,29 @@ class Master:
             for k in range(self.hyperperiod)
         ]
 
-    def run(self, max_ticks: int) -> RunResult:
-        """Run the trial; an exception inside a component ends it as ``aborted``."""
+    def run(self, max_ticks: int, *, pace: float | None = None) -> RunResult:
+        """Run the trial; an exception inside a component ends it as ``aborted``.
+
+        ``pace``: simulated seconds per wall-clock second (1.0 = real time); the loop
+        sleeps after each hyperperiod until the wall clock has caught up. None runs as
+        fast as the machine allows.
+        """
         if max_ticks <= 0:
             raise InputError("a trial needs at least one tick", field="max_ticks",
                              value=max_ticks, has_value=True)
+        if pace is not None and not pace > 0:
+            raise InputError("must be > 0", field="pace", value=pace, has_value=True)
         ctx = self.ctx
         phases = ctx.phases
         queue = ctx.queue
         schedule = self._schedule
         tick = 0
         error: BaseException | None = None
+        wall_per_tick = None if pace is None else ctx.clock.dt / pace
         try:
             for component in self.components:
                 component.start(ctx)
+            wall_start = time.perf_counter()
             # Ticks go in blocks of one hyperperiod so that the step list of a
             # tick is found by position, not by a modulo per tick.
             while tick < max_ticks and not phases.terminal:
@@ -72,6 +82,10 @@ class Master:
                     tick += 1
                     if phases.terminal or tick >= max_ticks:
                         break
+                if wall_per_tick is not None:
+                    ahead = wall_start + tick * wall_per_tick - time.perf_counter()
+                    if ahead > 0:
+                        time.sleep(ahead)
         except BaseException as exc:
             error = exc
             if not phases.terminal:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import os
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -71,9 +74,29 @@ def _vehicle_overhang(loaded: LoadedExperiment, vehicles: list[PlannedVehicle]) 
     return max([0.0, *(0.5 * (v.width - lanes[v.lane]) for v in vehicles)])
 
 
+NETWORK_ATTACHMENT_LIMIT = 4 * 1024 * 1024
+"""bytes; a larger SUMO network is stored once per experiment folder, not in every trial."""
+
+
+def _attach_network(writer: TrialWriter, out_file: Path, network: bytes, sha256: str) -> None:
+    """Attach the ``.net.xml`` the trial ran on, or, when large, keep one copy named by
+    its hash in ``<experiment folder>/networks/`` (the trial's metadata names the hash)."""
+    if len(network) <= NETWORK_ATTACHMENT_LIMIT:
+        writer.add_attachment("network.net.xml", "application/xml", network, 0)
+        return
+    shared = out_file.parent.parent / "networks" / f"{sha256}.net.xml"
+    if not shared.exists():
+        shared.parent.mkdir(parents=True, exist_ok=True)
+        temporary = shared.with_suffix(".partial")
+        temporary.write_bytes(network)
+        os.replace(temporary, shared)
+
+
 def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_file: Path,
-              ) -> TrialResult:
-    """Run one trial into ``out_file``; the file is finished whatever happens."""
+              *, pace: float | None = None) -> TrialResult:
+    """Run one trial into ``out_file``; the file is finished whatever happens.
+
+    ``pace``: simulated seconds per wall-clock second (see :meth:`Master.run`)."""
     experiment = loaded.experiment
     scenario = loaded.scenario
     clock = loaded.clock
@@ -87,7 +110,31 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
     vehicles = planned_vehicles(loaded, plan)
     started = datetime.now(UTC).isoformat()
     rider = experiment.rider
+    network = scenario.net_file.read_bytes()
+    network_sha256 = hashlib.sha256(network).hexdigest()
+    trial_metadata = {
+        "experiment": experiment.name,
+        "protocol_sha256": loaded.sha256,
+        "participant": participant,
+        "participant_index": str(participant_index),
+        "trial_index": str(plan.index),
+        "seed": orjson.dumps(seed).decode(),
+        "conditions": orjson.dumps(plan.conditions()).decode(),
+        "designs": orjson.dumps([dataclasses.asdict(d) for d in plan.designs]).decode(),
+        "scenario": scenario.name,
+        "network_sha256": network_sha256,
+        "bikesim_version": bikesim.__version__,
+        "sumo_version": sumo_version(),
+        "wall_clock_start": started,
+    }
     with TrialWriter(out_file) as writer:
+        # What a colleague needs to re-run the trial goes first, so that even a file
+        # cut short by a crash carries it (see `bikesim recover`).
+        writer.add_metadata("trial_start", trial_metadata)
+        writer.add_attachment("experiment.resolved.yaml", "application/yaml",
+                              loaded.resolved_yaml.encode(), 0)
+        _attach_network(writer, out_file, network, network_sha256)
+        writer.checkpoint()
         traffic_settings = experiment.traffic
         ego = (None if traffic_settings.ego == "off" else
                Ego(traffic_settings.ego, experiment.bicycle.length, experiment.bicycle.width))
@@ -119,7 +166,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
             ctx.queue.schedule(timeout_tick, lambda tick: ctx.phases.end(
                 "timeout", clock.stamp_ns(tick), f"no crossing within {plan.timeout:g} s"),
                 label="timeout")
-            result = master.run(max_ticks=timeout_tick + 1)
+            result = master.run(max_ticks=timeout_tick + 1, pace=pace)
         phases = ctx.phases
         end_ns = phases.end_stamp_ns if phases.end_stamp_ns is not None else clock.stamp_ns(
             result.end_tick)
@@ -127,21 +174,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                                    plan.designs, phases.outcome or "aborted", phases.reason,
                                    end_ns / 1e9)
         writer.write(recorder.summary_channel, end_ns, summary)
-        writer.add_metadata("trial", {
-            "experiment": experiment.name,
-            "protocol_sha256": loaded.sha256,
-            "participant": participant,
-            "participant_index": str(participant_index),
-            "trial_index": str(plan.index),
-            "seed": orjson.dumps(seed).decode(),
-            "conditions": orjson.dumps(plan.conditions()).decode(),
-            "scenario": scenario.name,
-            "outcome": summary["outcome"],
-            "bikesim_version": bikesim.__version__,
-            "sumo_version": sumo_version(),
-            "wall_clock_start": started,
-        })
-        writer.add_attachment("experiment.resolved.yaml", "application/yaml",
-                              loaded.resolved_yaml.encode(), 0)
+        writer.add_metadata("trial", {**trial_metadata, "outcome": summary["outcome"],
+                                      "reason": summary["reason"]})
     return TrialResult(plan, out_file, summary, result.error, traffic.steps_taken,
                        result.end_tick)
