@@ -112,28 +112,146 @@ class RiderSettings(StrictModel):
     torque_ripple: float = Field(0.0, ge=0, le=1)
 
 
+Gap = Annotated[float, Field(gt=0, le=600)]
+"""A gap or headway [s] (in the sense of the lane's ``gap_definition``)."""
+
+
+class VehicleSettings(StrictModel):
+    """The vehicle and speed of one vehicle (an entry of ``vehicles``) or of a segment's vehicles.
+
+    vehicle: type, one of car, van, truck, bus, motorcycle; vehicle_length/vehicle_width [m]
+    override its size; speed [m/s], kept by the vehicle from its insertion on. A field left
+    out is inherited: a vehicle's entry from its segment, a segment from its lane. A type
+    given here comes with its own size, unless vehicle_length/vehicle_width are given with
+    it; a size given without a type resizes the inherited type. The speed may be at most the
+    type's top speed (SUMO's default for its vehicle class, ``VEHICLE_TYPES``) and the
+    lane's speed limit in the scenario's network.
+    """
+
+    vehicle: VehicleTypeName | None = None
+    vehicle_length: float | None = Field(None, gt=0.5, le=25)
+    vehicle_width: float | None = Field(None, gt=0.3, le=3)
+    speed: float | None = Field(None, gt=0, le=50)
+
+
+class TargetSettings(StrictModel):
+    """A target gap embedded in a run of smaller, uncrossable filler gaps.
+
+    gap: the target [s]; filler: every filler gap [s], shorter than the target;
+    before/after: how many filler gaps come before and after the target. The segment
+    has ``before + 1 + after`` gaps; the target is the one after the first ``before``.
+    """
+
+    gap: Gap
+    filler: Gap
+    before: int = Field(ge=0, le=1000)
+    after: int = Field(ge=0, le=1000)
+
+
+class BackgroundSettings(StrictModel):
+    """``count`` background gaps [s] drawn from a distribution when the trial is planned.
+
+    distribution ``shifted_exponential``: each gap is ``minimum`` plus an exponential
+    variate, with the gaps' mean ``mean`` (so ``minimum < mean``); distribution ``choice``:
+    each gap is one of ``values``, all equally likely.
+
+    The draws come from the trial's seed (DESIGN.md, Randomness): the lane's own
+    generator is built from ``SeedSequence([experiment seed, participant index, trial
+    number], spawn_key=(0, lane index))`` (trial number from 1, lane index in crossing
+    order), i.e. the lane's child of the first child of the trial's seed sequence, so
+    the same participant and trial always get the same gaps, and no other random draw
+    of the trial changes. Each gap uses one uniform variate (inverse transform) and is
+    rounded up to the millisecond, so the plan is the same on any machine.
+    """
+
+    distribution: Literal["shifted_exponential", "choice"]
+    count: int = Field(ge=1, le=1000)
+    minimum: float | None = Field(None, ge=0, le=600)
+    mean: float | None = Field(None, gt=0, le=600)
+    values: list[Gap] | None = Field(None, min_length=1, max_length=1000)
+
+
+class StreamSegment(StrictModel):
+    """A run of consecutive gaps of a lane's stream: exactly one of
+
+    gaps: listed gaps [s]; target: a target gap in filler gaps (:class:`TargetSettings`);
+    background: drawn gaps (:class:`BackgroundSettings`).
+
+    vehicle, vehicle_length, vehicle_width, speed: as in :class:`VehicleSettings`, for the
+    vehicles that close this segment's gaps (one per gap); left out, the lane's.
+    """
+
+    gaps: list[Gap] | None = Field(None, min_length=1, max_length=1000)
+    target: TargetSettings | None = None
+    background: BackgroundSettings | None = None
+    vehicle: VehicleTypeName | None = None
+    vehicle_length: float | None = Field(None, gt=0.5, le=25)
+    vehicle_width: float | None = Field(None, gt=0.3, le=3)
+    speed: float | None = Field(None, gt=0, le=50)
+
+
 class LaneStream(StrictModel):
     """One lane's gap-controlled stream.
 
-    lag: trial start → first vehicle's front at the conflict point [s]; gaps
-    [s] in the sense of ``gap_definition``; speed [m/s], kept by every vehicle;
-    vehicle: type; vehicle_length/vehicle_width [m] override the type's size.
+    lag: trial start → first vehicle's front at the conflict point [s] (left out only on
+    the far lane of a pair, which sets it); gaps [s] in the sense of ``gap_definition``;
+    speed [m/s], kept by each vehicle from its insertion on; vehicle: type (car, van, truck,
+    bus, motorcycle); vehicle_length/vehicle_width [m] override the type's size (speed and
+    vehicle are every vehicle's unless a segment or a ``vehicles`` entry gives its own);
+    gap_definition: ``rear_to_front`` (gaps, from the lead vehicle's rear leaving the
+    conflict point, timed with that vehicle's own length and speed) or ``front_to_front``
+    (headways).
+
+    No vehicle may touch the one ahead from its insertion until its rear is 30 m past the
+    conflict point: a headway must exceed its lead vehicle's occupancy (length / speed), and
+    a vehicle faster or slower than the one ahead needs a gap long enough not to catch up
+    downstream, or to find the faster one still beside it where it enters the road.
+
+    segments: instead of ``gaps``, the stream after the lag as a list of
+    :class:`StreamSegment` (listed gaps, an embedded target, drawn background), joined in
+    order; each may give its own vehicle and speed.
+
+    vehicles: optionally one :class:`VehicleSettings` per vehicle (the first arrives at
+    the lag, then one closes each gap), overriding its segment's and the lane's values.
     """
 
-    lag: float = Field(ge=0, le=600)
-    gaps: list[Annotated[float, Field(gt=0, le=600)]] = Field(default_factory=list,
-                                                              max_length=1000)
+    lag: float | None = Field(None, ge=0, le=600)
+    gaps: list[Gap] = Field(default_factory=list, max_length=1000)
     speed: float = Field(gt=0, le=50)
     vehicle: VehicleTypeName = "car"
     vehicle_length: float | None = Field(None, gt=0.5, le=25)
     vehicle_width: float | None = Field(None, gt=0.3, le=3)
     gap_definition: GapDefinition = "rear_to_front"
+    segments: list[StreamSegment] = Field(default_factory=list, max_length=100)
+    vehicles: list[VehicleSettings] | None = Field(None, min_length=1, max_length=1001)
+
+
+class PairSettings(StrictModel):
+    """A two-lane pair design: a gap of lane ``near`` and a gap of lane ``far`` open together.
+
+    kind ``aligned``: both gaps open at the same time; ``rolling``: the far lane's gap opens
+    ``offset`` [s, > 0] after the near lane's. A gap opens when its lead vehicle's rear leaves
+    the lane's conflict point (DESIGN.md, "Gap presented"), for gaps and headways alike.
+    near/far: lane names, ``far`` crossed after ``near``; near_gap/far_gap: index of the
+    gap in each lane's gaps, from 0 (left out: the lane's one target gap). The pair sets
+    the far lane's lag, which that lane must leave out; each lane is the far lane of at most
+    one pair.
+    """
+
+    kind: Literal["aligned", "rolling"]
+    near: Name
+    far: Name
+    near_gap: int | None = Field(None, ge=0, le=1000)
+    far_gap: int | None = Field(None, ge=0, le=1000)
+    offset: float | None = Field(None, ge=0, le=60)
 
 
 class TrialSettings(StrictModel):
-    """One trial: a stream for every lane of the scenario, and a timeout [s]."""
+    """One trial: a stream for every lane of the scenario, pair designs across lanes
+    (:class:`PairSettings`), and a timeout [s]."""
 
     lanes: dict[Name, LaneStream] = Field(min_length=1)
+    pairs: list[PairSettings] = Field(default_factory=list, max_length=16)
     timeout: float = Field(60.0, gt=0, le=3600)
 
 

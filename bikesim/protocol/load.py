@@ -1,7 +1,8 @@
 """Loading an experiment: parse, validate, resolve the scenario, plan the trials.
 
 Everything that can be wrong with the input is found here, before anything
-runs or any output folder is created.
+runs or any output folder is created. The stream planning itself is in
+:mod:`bikesim.protocol.planning`.
 """
 
 from __future__ import annotations
@@ -13,31 +14,19 @@ from pathlib import Path
 
 from bikesim.errors import InputError
 from bikesim.protocol.experiment import Experiment
+from bikesim.protocol.planning import TrialPlan, plan_trials
 from bikesim.protocol.validation import validate_document
 from bikesim.protocol.yamlio import YamlDocument, dump_yaml, load_yaml
 from bikesim.riders.steering import SteeringSchedule, design_schedule
 from bikesim.sim.clock import Clock, seconds_to_ns
+from bikesim.traffic.network import read_lanes
 from bikesim.traffic.scenario import Scenario, load_scenario
-from bikesim.traffic.streams import VEHICLE_TYPES, StreamDesign
 from bikesim.vehicles.longitudinal import PRESETS, LongitudinalParams
 from bikesim.vehicles.whipple import PRESETS as WHIPPLE_PRESETS
 from bikesim.vehicles.whipple import WhippleParams
 
+__all__ = ["LoadedExperiment", "TrialPlan", "find_upwards", "load_experiment"]
 
-@dataclass(frozen=True)
-class TrialPlan:
-    """One trial to run: its 1-based index, the lane streams in crossing order, timeout [s]."""
-
-    index: int
-    designs: tuple[StreamDesign, ...]
-    timeout: float
-
-    def conditions(self) -> dict[str, object]:
-        return {design.lane: {"lag": design.lag, "gaps": list(design.gaps),
-                              "speed": design.speed, "vehicle": design.vehicle_type,
-                              "vehicle_length": design.length,
-                              "gap_definition": design.gap_definition}
-                for design in self.designs}
 
 
 @dataclass(frozen=True)
@@ -52,6 +41,9 @@ class LoadedExperiment:
     lateral: WhippleParams | None
     clock: Clock
     trials: tuple[TrialPlan, ...]
+    """The first participant's trial plans (every participant's, unless a stream draws gaps)."""
+    participant_trials: tuple[tuple[TrialPlan, ...], ...] = ()
+    """Every participant's trial plans, in the order of ``experiment.participants``."""
 
     @cached_property
     def resolved_yaml(self) -> str:
@@ -69,6 +61,11 @@ class LoadedExperiment:
     def sha256(self) -> str:
         """Hash of the resolved experiment: equal hashes mean the same study."""
         return hashlib.sha256(self.resolved_yaml.encode()).hexdigest()
+
+    def trials_for(self, participant: str) -> tuple[TrialPlan, ...]:
+        """The trial plans of ``participant``, whose seed draws its background gaps."""
+        index = self.participant_index(participant)
+        return self.participant_trials[index] if self.participant_trials else self.trials
 
     def participant_index(self, participant: str) -> int:
         try:
@@ -103,9 +100,11 @@ def load_experiment(path: Path) -> LoadedExperiment:
     scenario = load_scenario(folder)
     bicycle = PRESETS[experiment.bicycle.preset].with_overrides(**experiment.bicycle.overrides())
     lateral = _lateral_params(document, experiment)
-    trials = tuple(_plan_trial(document, experiment, scenario, index)
-                   for index in range(len(experiment.trials)))
-    return LoadedExperiment(path, document, experiment, scenario, bicycle, lateral, clock, trials)
+    network = read_lanes(scenario.net_file)
+    limits = {crossing.name: network[crossing.sumo_lane].speed for crossing in scenario.crossings}
+    plans = plan_trials(document, experiment, scenario, limits)
+    return LoadedExperiment(path, document, experiment, scenario, bicycle, lateral, clock, plans[0],
+                            plans)
 
 
 def _lateral_params(document: YamlDocument, experiment: Experiment) -> WhippleParams | None:
@@ -150,46 +149,3 @@ def _check_timing(document: YamlDocument, experiment: Experiment) -> Clock:
     return clock
 
 
-def _plan_trial(document: YamlDocument, experiment: Experiment, scenario: Scenario,
-                index: int) -> TrialPlan:
-    spec = experiment.trials[index]
-    known = [crossing.name for crossing in scenario.crossings]
-    for lane in spec.lanes:
-        if lane not in known:
-            raise document.error(f"no such lane in scenario {scenario.name}; its lanes are "
-                                 f"{', '.join(known)}", ("trials", index, "lanes", lane),
-                                 value=lane)
-    missing = [lane for lane in known if lane not in spec.lanes]
-    if missing:
-        raise document.error(f"every lane of scenario {scenario.name} needs a stream; missing: "
-                             f"{', '.join(missing)}", ("trials", index, "lanes"), has_value=False)
-    designs = []
-    for crossing in scenario.crossings:
-        stream = spec.lanes[crossing.name]
-        in_view = crossing.conflict_lane_pos / stream.speed
-        if in_view < experiment.rider.critical_gap:
-            # The rider judges the vehicles it can see; one still beyond the start
-            # of the road would make a too-short gap look long enough.
-            raise document.error(
-                f"at this speed a vehicle is in view for only {in_view:.2f} s before it reaches "
-                f"the rider ({crossing.conflict_lane_pos:.0f} m of road), less than the rider's "
-                f"critical gap of {experiment.rider.critical_gap:g} s",
-                ("trials", index, "lanes", crossing.name, "speed"), value=stream.speed)
-        vehicle = VEHICLE_TYPES[stream.vehicle]
-        design = StreamDesign(
-            lane=crossing.name, lag=stream.lag, gaps=tuple(stream.gaps), speed=stream.speed,
-            vehicle_type=stream.vehicle,
-            length=stream.vehicle_length if stream.vehicle_length is not None else vehicle.length,
-            width=stream.vehicle_width if stream.vehicle_width is not None else vehicle.width,
-            gap_definition=stream.gap_definition,
-        )
-        overlap = design.overlapping_gap()
-        if overlap is not None:
-            headway = design.gaps[overlap]
-            raise document.error(
-                f"vehicles would overlap: a headway of {headway:g} s at {design.speed:g} m/s puts "
-                f"fronts {headway * design.speed:.2f} m apart, but each vehicle is "
-                f"{design.length:g} m long (headway must exceed {design.occupancy:.3f} s)",
-                ("trials", index, "lanes", crossing.name, "gaps", overlap), value=headway)
-        designs.append(design)
-    return TrialPlan(index + 1, tuple(designs), spec.timeout)

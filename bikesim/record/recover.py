@@ -13,8 +13,7 @@ recovered events, and ``trial`` metadata saying the file was recovered. The
 
 from __future__ import annotations
 
-import typing
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -117,14 +116,4 @@ def _read_records(path: Path) -> tuple[list[Any], str | None]:
 
 def _designs(start: dict[str, str]) -> list[StreamDesign]:
     """The trial's stream designs from its ``trial_start`` metadata."""
-    known = {f.name for f in fields(StreamDesign)}
-    hints = typing.get_type_hints(StreamDesign)
-    designs = []
-    for entry in orjson.loads(start.get("designs", "[]")):
-        values = {key: value for key, value in entry.items() if key in known}
-        for key, value in values.items():
-            # JSON has no tuples; the dataclass's tuple fields come back as lists.
-            if isinstance(value, list) and "tuple" in str(hints.get(key, "")):
-                values[key] = tuple(value)
-        designs.append(StreamDesign(**values))
-    return designs
+    return [StreamDesign.from_dict(entry) for entry in orjson.loads(start.get("designs", "[]"))]

@@ -81,6 +81,9 @@ def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[Stre
             "lane": design.lane, "index": index, "gap_definition": design.gap_definition,
             "speed": design.speed, "vehicle_type": design.vehicle_type,
             "vehicle_length": design.length,
+            # Each vehicle may have its own type, size and speed; the fields above are the lane's.
+            "vehicles": [{"type": v.vehicle_type, "length": v.length, "width": v.width,
+                          "speed": v.speed} for v in design.fleet()],
             "lag": {"designed": design.lag, "achieved": arrivals[0]},
             "gaps": {"designed": list(design.gaps), "achieved": gaps},
             "arrivals": {"designed": design.arrivals(), "achieved": arrivals},

@@ -72,8 +72,7 @@ def assert_exact(designs: Sequence[StreamDesign], achieved: dict[str, dict[str, 
         measured = achieved[design.lane]
         for designed, got in zip(design.arrivals(), measured["arrive"], strict=True):
             worst = max(worst, abs(got - designed))
-        for designed, got in zip((a + design.occupancy for a in design.arrivals()), measured["pass"],
-                                 strict=True):
+        for designed, got in zip(design.passes(), measured["pass"], strict=True):
             worst = max(worst, abs(got - designed))
         lead = measured["pass"] if design.gap_definition == "rear_to_front" else measured["arrive"]
         for i, gap in enumerate(design.gaps):
