@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import operator
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-from bikesim.record import channels
+from bikesim.record import channels, foxglove_scene
 from bikesim.record.mcap import TrialWriter
 from bikesim.sim.clock import NS_PER_S
 from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.signals import SignalBus
 from bikesim.traffic.component import TrafficFrame
+from bikesim.traffic.network import LaneShape
 
 BIKE_FIELDS = ("s", "x", "y", "heading", "speed", "accel", "cadence", "crank_angle", "drive_force")
 """``/bike/state`` fields every bicycle has; a leaning bicycle adds lean, steer and more."""
@@ -30,22 +32,36 @@ def _tuple_getter(keys: tuple[str, ...]) -> Callable[[SignalBus], tuple[Any, ...
     return operator.itemgetter(*keys)
 
 
+@dataclass(frozen=True, slots=True)
+class SceneSetup:
+    """What the 3-D replay draws besides the bus: every lane of the network, and the
+    bicycle's footprint (length, width [m])."""
+
+    lanes: tuple[LaneShape, ...]
+    bike_length: float
+    bike_width: float
+
+
 class TrialRecorder(Component):
     """Writes ``/bike/state``, ``/rider/input`` and ``/traffic/vehicles`` every period,
-    and ``/trial/events`` as they are detected."""
+    and ``/trial/events`` as they are detected; with a :class:`SceneSetup`, also the
+    Foxglove 3-D replay: ``/scene/static`` (the road and the bicycle, once), ``/tf``
+    (the bicycle's pose) and ``/scene`` (the vehicles) every period."""
 
     role = "recorder"
     name = "recorder"
 
     def __init__(self, writer: TrialWriter, period_s: float, *,
                  bike_fields: tuple[str, ...] = BIKE_FIELDS,
-                 rider_fields: tuple[str, ...] = RIDER_FIELDS) -> None:
+                 rider_fields: tuple[str, ...] = RIDER_FIELDS,
+                 scene: SceneSetup | None = None) -> None:
         """``bike_fields``/``rider_fields``: the ``bike.*``/``rider.*`` signals to log, without
         the prefix (what the loop's bicycle and rider publish)."""
         super().__init__(period_s)
         self.writer = writer
         self.bike_fields = bike_fields
         self.rider_fields = rider_fields
+        self.scene = scene
         bike_keys = tuple(f"bike.{name}" for name in bike_fields)
         rider_keys = tuple(f"rider.{name}" for name in rider_fields)
         self.reads = (*bike_keys, *rider_keys, "traffic.frame")
@@ -64,6 +80,21 @@ class TrialRecorder(Component):
         self.bike_channel = writer.add_channel(channels.BIKE_STATE)
         self.rider_channel = writer.add_channel(channels.RIDER_INPUT)
         self.traffic_channel = writer.add_channel(channels.TRAFFIC_VEHICLES)
+        scene = self.scene
+        if scene is not None:
+            self.tf_channel = writer.add_channel(foxglove_scene.tf_channel())
+            self.scene_channel = writer.add_channel(foxglove_scene.scene_channel())
+            static = writer.add_channel(foxglove_scene.scene_channel(
+                foxglove_scene.STATIC_SCENE_TOPIC))
+            writer.write(static, 0, foxglove_scene.road_scene(scene.lanes))
+            writer.write(static, 0, foxglove_scene.bike_scene(scene.bike_length, scene.bike_width))
+            # A vehicle SUMO no longer reports vanishes from the replay within a sample.
+            self._vehicle_lifetime = 2.5 * self.period_s
+            self._pose_of = _tuple_getter(("bike.x", "bike.y", "bike.heading",
+                                           *(("bike.lean",) if "lean" in self.bike_fields else ())))
+            self._pose: tuple[float, ...] = ()
+            self._bike_length = scene.bike_length
+            self._tf_bytes = b""
         self._events_written = 0
         self._last_checkpoint_ns = 0
         self._last_sample_ns = -1
@@ -102,10 +133,25 @@ class TrialRecorder(Component):
             self._rider_bytes = writer.encode(dict(zip(self.rider_fields, rider, strict=True)))
         writer.write_encoded(self.rider_channel, stamp, self._rider_bytes)
         frame: TrafficFrame = bus["traffic.frame"]
+        if self.scene is not None:
+            self._sample_scene(stamp, frame)
         # One JSON array per vehicle (fields named once, in the schema) is several
         # times cheaper to encode than one object per vehicle, and is a table row.
         writer.write(self.traffic_channel, stamp, {"t": frame.stamp_ns / 1e9, "vehicles": frame.vehicles})
         self._last_sample_ns = stamp
+
+    def _sample_scene(self, stamp: int, frame: TrafficFrame) -> None:
+        writer = self.writer
+        pose = self._pose_of(self.bus)
+        if pose != self._pose:
+            # At rest the transform repeats but for its stamp; Foxglove keeps the last one.
+            self._pose = pose
+            x, y, heading, *lean = pose
+            self._tf_bytes = writer.encode(foxglove_scene.bike_transforms(
+                stamp, x, y, heading, lean[0] if lean else 0.0, self._bike_length))
+            writer.write_encoded(self.tf_channel, stamp, self._tf_bytes)
+        writer.write(self.scene_channel, stamp, foxglove_scene.vehicle_scene(
+            frame.stamp_ns, frame.vehicles, self._vehicle_lifetime))
 
     def _drain_events(self) -> bool:
         """Write the new events; True if a phase changed among them."""

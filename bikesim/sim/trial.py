@@ -16,7 +16,7 @@ import orjson
 import bikesim
 from bikesim.protocol.load import LoadedExperiment, TrialPlan
 from bikesim.record.mcap import TrialWriter
-from bikesim.record.recorder import TrialRecorder
+from bikesim.record.recorder import SceneSetup, TrialRecorder
 from bikesim.riders.critical_gap import CriticalGapParams, CriticalGapRider
 from bikesim.sim.clock import seconds_to_ns
 from bikesim.sim.component import TrialContext
@@ -27,6 +27,7 @@ from bikesim.sim.measures import compute_measures
 from bikesim.sim.phases import PhaseMachine
 from bikesim.sim.signals import SignalBus
 from bikesim.traffic.component import Ego, GapControlledTraffic
+from bikesim.traffic.network import read_lanes
 from bikesim.traffic.streams import PlannedVehicle, plan_stream
 from bikesim.traffic.sumo import SumoSimulation, sumo_version
 from bikesim.vehicles.bicycle import BicycleLongitudinal, WhippleBicycle
@@ -150,7 +151,9 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
             recorder = TrialRecorder(
                 writer, 1.0 / experiment.output.log_rate_hz,
                 bike_fields=tuple(n.removeprefix("bike.") for n in bicycle.writes),
-                rider_fields=tuple(n.removeprefix("rider.") for n in synthetic.writes))
+                rider_fields=tuple(n.removeprefix("rider.") for n in synthetic.writes),
+                scene=SceneSetup(tuple(read_lanes(scenario.net_file).values()),
+                                 experiment.bicycle.length, experiment.bicycle.width))
             components = [
                 synthetic,
                 bicycle,

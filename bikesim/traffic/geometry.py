@@ -57,6 +57,11 @@ class LaneCentreline:
         self.pose_at = self._pose_on_straight if len(segments) == 1 else self._pose_on_polyline
         """(x [m], y [m], SUMO angle [deg]) of a vehicle front at lane position ``pos``."""
 
+    @property
+    def points(self) -> tuple[tuple[float, float], ...]:
+        """SUMO's shape points of the lane centre [m]."""
+        return self._points
+
     def lane_position(self, along_shape: float) -> float:
         """SUMO's lane position [m] of the point ``along_shape`` metres along the drawn shape."""
         return along_shape / self._factor

@@ -16,7 +16,8 @@ from bikesim.sim.trial import run_trial
 from bikesim.vehicles.bicycle import BicycleLongitudinal
 from tests.conftest import DEMO, run_cli
 
-REQUIRED_TOPICS = {"/trial/events", "/trial/summary", "/bike/state", "/rider/input", "/traffic/vehicles"}
+REQUIRED_TOPICS = {"/trial/events", "/trial/summary", "/bike/state", "/rider/input", "/traffic/vehicles",
+                   "/tf", "/scene", "/scene/static"}
 
 
 @pytest.fixture(scope="module")
@@ -54,6 +55,25 @@ def test_every_message_validates_against_its_channels_json_schema(trial_file: Pa
     assert set(counts) == REQUIRED_TOPICS
     assert counts["/trial/summary"] == 1
     assert summary.statistics.message_count == sum(counts.values())
+
+
+def test_the_3d_replay_validates_against_foxgloves_own_schemas(trial_file: Path) -> None:
+    """The official schemas, derived afresh from the Foxglove SDK's descriptors, not the
+    copies bikesim ships and embeds."""
+    from bikesim.record.foxglove_jsonschema import derive
+
+    official = {topic: jsonschema.Draft202012Validator(derive(name)) for topic, name in (
+        ("/tf", "foxglove.FrameTransforms"), ("/scene", "foxglove.SceneUpdate"),
+        ("/scene/static", "foxglove.SceneUpdate"))}
+    trial = read_trial(trial_file, topics=list(official))
+    for topic, validator in official.items():
+        messages = trial.topic(topic)
+        assert messages, topic
+        for _stamp, message in messages:
+            validator.validate(message)
+    entities = {e["id"] for _s, m in trial.topic("/scene") for e in m["entities"]}
+    assert any(entity.startswith("near.") for entity in entities)
+    assert any(entity.startswith("far.") for entity in entities)
 
 
 def test_state_channels_are_logged_at_100_hz_in_simulation_time(trial_file: Path) -> None:

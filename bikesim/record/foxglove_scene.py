@@ -1,0 +1,512 @@
+"""Foxglove 3-D replay of a trial: the road, the traffic and the leaning bicycle.
+
+Pure functions that build the JSON messages of Foxglove's well-known schemas
+``foxglove.SceneUpdate`` and ``foxglove.FrameTransforms`` (DESIGN.md, MCAP
+contract: ``/tf`` and ``/scene``); they do no I/O. Two frames:
+
+- ``world``: SUMO's network coordinates [m], x east, y north, z up, with the
+  road surface at z = 0.
+- ``bicycle``: origin at the centre of the bicycle's footprint on the ground,
+  x forward, y left, z up; it yaws with the heading and rolls with the lean.
+  On a straight, unsteered bicycle that origin lies on the line through both
+  tyre contacts, the axis a bicycle leans about.
+
+:func:`road_scene` and :func:`bike_scene` are published once; :func:`vehicle_scene`
+and :func:`bike_transforms` at the logging rate, so they reuse precomputed
+templates: the messages they return share their constant parts (colours,
+metadata, empty primitive lists) with one another. Encode them (orjson) and do
+not modify them.
+
+Units: SI (m, rad, s); stamps in integer ns since the trial started.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from functools import cache
+from typing import Any, Final
+
+from bikesim.record.channels import ChannelSpec
+from bikesim.record.foxglove_jsonschema import load_shipped
+from bikesim.traffic.geometry import LaneCrossing
+from bikesim.traffic.network import LaneShape
+from bikesim.traffic.streams import VEHICLE_TYPES
+
+WORLD_FRAME: Final = "world"
+BICYCLE_FRAME: Final = "bicycle"
+
+TF_TOPIC: Final = "/tf"
+SCENE_TOPIC: Final = "/scene"
+STATIC_SCENE_TOPIC: Final = "/scene/static"
+"""The road and the bicycle's body, published once at t = 0, on their own topic: a player
+that seeks, or that keeps only the latest message per topic and render frame, then still
+has them beside the 100 Hz traffic on :data:`SCENE_TOPIC`."""
+
+_NS_PER_S: Final = 1_000_000_000
+
+Json = dict[str, Any]
+
+
+@cache
+def _spec(topic: str, schema_name: str) -> ChannelSpec:
+    return ChannelSpec(topic, schema_name, load_shipped(schema_name))
+
+
+def tf_channel() -> ChannelSpec:
+    """``/tf``: ``foxglove.FrameTransforms`` with the shipped official JSON Schema."""
+    return _spec(TF_TOPIC, "foxglove.FrameTransforms")
+
+
+def scene_channel(topic: str = SCENE_TOPIC) -> ChannelSpec:
+    """A ``foxglove.SceneUpdate`` channel (``/scene`` by default) with the shipped official
+    JSON Schema; use :data:`STATIC_SCENE_TOPIC` for the road and the bicycle's body."""
+    return _spec(topic, "foxglove.SceneUpdate")
+
+
+# --- small JSON builders -------------------------------------------------------------------
+
+def _rgba(r: float, g: float, b: float, a: float = 1.0) -> Json:
+    """A Foxglove colour; components in 0…1."""
+    return {"r": r, "g": g, "b": b, "a": a}
+
+
+def _point(x: float, y: float, z: float) -> Json:
+    return {"x": x, "y": y, "z": z}
+
+
+def _pose(x: float = 0.0, y: float = 0.0, z: float = 0.0,
+          quaternion: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)) -> Json:
+    qx, qy, qz, qw = quaternion
+    return {"position": _point(x, y, z), "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+
+
+def time_of(stamp_ns: int) -> Json:
+    """A Foxglove ``time`` {sec, nsec} of an integer stamp [ns] ≥ 0."""
+    sec, nsec = divmod(stamp_ns, _NS_PER_S)
+    return {"sec": sec, "nsec": nsec}
+
+
+def duration_of(seconds: float) -> Json:
+    """A Foxglove ``duration`` {sec, nsec} of ``seconds`` [s], to the nanosecond."""
+    sec, nsec = divmod(round(seconds * _NS_PER_S), _NS_PER_S)
+    return {"sec": sec, "nsec": nsec}
+
+
+_FOREVER: Final = {"sec": 0, "nsec": 0}  # a lifetime of zero: until replaced or deleted
+_START: Final = {"sec": 0, "nsec": 0}
+
+
+def _entity(frame_id: str, entity_id: str, *, timestamp: Json = _START, lifetime: Json = _FOREVER,
+            frame_locked: bool = False, metadata: Sequence[tuple[str, str]] = (),
+            cubes: list[Json] | None = None, spheres: list[Json] | None = None,
+            cylinders: list[Json] | None = None, lines: list[Json] | None = None,
+            triangles: list[Json] | None = None) -> Json:
+    """A ``foxglove.SceneEntity`` with every field the schema requires."""
+    return {
+        "timestamp": timestamp, "frame_id": frame_id, "id": entity_id, "lifetime": lifetime,
+        "frame_locked": frame_locked,
+        "metadata": [{"key": key, "value": value} for key, value in metadata],
+        "arrows": [], "cubes": cubes or [], "spheres": spheres or [],
+        "cylinders": cylinders or [], "lines": lines or [], "triangles": triangles or [],
+        "texts": [], "models": [],
+    }
+
+
+def _scene(entities: list[Json]) -> Json:
+    return {"deletions": [], "entities": entities}
+
+
+# --- the road ------------------------------------------------------------------------------
+
+ROAD_COLOUR: Final = (0.30, 0.30, 0.32, 1.0)
+"""Asphalt grey (RGBA, 0…1)."""
+MARKING_COLOUR: Final = (0.95, 0.95, 0.95, 1.0)
+"""White road markings (RGBA, 0…1)."""
+MARKING_WIDTH: Final = 0.12
+"""m; the narrow line of the German marking guidelines (RMS, Schmalstrich), drawn on the
+lane borders."""
+DASH_LENGTH: Final = 3.0
+"""m; a lane separator's dash, and :data:`DASH_GAP` the gap between dashes: the urban
+guide line ("Leitlinie innerorts", 3 m line, 6 m gap) of the RMS."""
+DASH_GAP: Final = 6.0
+MARKING_HEIGHT: Final = 0.01
+"""m above the road surface, so that the markings never fight it for depth."""
+MITER_LIMIT: Final = 4.0
+"""A lane border at a bend is offset along the bisector, at most this many half-widths."""
+
+Point2 = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class _Lane:
+    name: str
+    sumo_lane: str
+    edge: str
+    index: int
+    points: tuple[Point2, ...]
+    width: float
+
+
+def _as_lane(lane: LaneCrossing | LaneShape) -> _Lane:
+    if isinstance(lane, LaneShape):
+        name, sumo_lane, edge, index, points = (lane.lane_id, lane.lane_id, lane.edge_id, lane.index,
+                                                lane.points)
+    else:
+        name, sumo_lane, edge, index, points = (lane.name, lane.sumo_lane, lane.sumo_edge,
+                                                lane.sumo_lane_index, lane.centreline.points)
+    kept = [points[0]]
+    for point in points[1:]:
+        if math.dist(point, kept[-1]) > 1e-9:  # SUMO shapes may repeat a point
+            kept.append(point)
+    if len(kept) < 2:
+        raise ValueError(f"lane {name!r} has no length to draw")
+    return _Lane(name, sumo_lane, edge, index, tuple(kept), lane.width)
+
+
+def _offset(points: Sequence[Point2], distance: float) -> list[Point2]:
+    """The polyline ``distance`` [m] to the left of ``points`` (negative: to the right),
+    with mitred bends."""
+    directions = []
+    for (ax, ay), (bx, by) in itertools.pairwise(points):
+        length = math.hypot(bx - ax, by - ay)
+        directions.append(((bx - ax) / length, (by - ay) / length))
+    out = []
+    last = len(points) - 1
+    for i, (x, y) in enumerate(points):
+        if i in (0, last):
+            ux, uy = directions[0 if i == 0 else -1]
+            nx, ny, scale = -uy, ux, 1.0
+        else:
+            (ax, ay), (bx, by) = directions[i - 1], directions[i]
+            mx, my = ax + bx, ay + by
+            norm = math.hypot(mx, my)
+            if norm < 1e-9:  # the shape turns back on itself: no bisector
+                nx, ny, scale = -ay, ax, 1.0
+            else:
+                nx, ny = -my / norm, mx / norm
+                cos_half = nx * -ay + ny * ax  # between the bisector's and a segment's normal
+                scale = 1.0 / max(cos_half, 1.0 / MITER_LIMIT)
+        out.append((x + distance * scale * nx, y + distance * scale * ny))
+    return out
+
+
+def _surface(lane: _Lane) -> Json:
+    """The lane as a triangle strip between its borders (counter-clockwise seen from above)."""
+    half = 0.5 * lane.width
+    left, right = _offset(lane.points, half), _offset(lane.points, -half)
+    points = []
+    for (lx, ly), (rx, ry) in zip(left, right, strict=True):
+        points.append(_point(lx, ly, 0.0))
+        points.append(_point(rx, ry, 0.0))
+    indices: list[int] = []
+    for i in range(len(lane.points) - 1):
+        l0, r0, l1, r1 = 2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3
+        indices.extend((l0, r0, r1, l0, r1, l1))
+    return {"pose": _pose(), "points": points, "color": _rgba(*ROAD_COLOUR), "colors": [],
+            "indices": indices}
+
+
+def _dashes(points: Sequence[Point2], dash: float, gap: float) -> list[Point2]:
+    """Pairs of end points of the dashes along a polyline, starting with a dash."""
+    out: list[Point2] = []
+    period = dash + gap
+    travelled = 0.0  # along the polyline at the start of the current segment
+    for (ax, ay), (bx, by) in itertools.pairwise(points):
+        length = math.hypot(bx - ax, by - ay)
+        ux, uy = (bx - ax) / length, (by - ay) / length
+        # The period (dash and gap) under way where this segment starts.
+        k = math.floor(travelled / period)
+        while (start := k * period - travelled) < length:
+            end = min(start + dash, length)
+            start = max(start, 0.0)
+            if end > start:
+                out.append((ax + start * ux, ay + start * uy))
+                out.append((ax + end * ux, ay + end * uy))
+            k += 1
+        travelled += length
+    return out
+
+
+def _line(points: Sequence[Point2], line_type: int) -> Json:
+    return {"type": line_type, "pose": _pose(z=MARKING_HEIGHT), "thickness": MARKING_WIDTH,
+            "scale_invariant": False, "points": [_point(x, y, 0.0) for x, y in points],
+            "color": _rgba(*MARKING_COLOUR), "colors": [], "indices": []}
+
+
+_LINE_STRIP, _LINE_LIST = 0, 2
+
+
+def road_scene(lanes: Iterable[LaneCrossing | LaneShape]) -> Json:
+    """The road as a ``foxglove.SceneUpdate`` in frame ``world`` (stamp 0, lifetime 0 = forever).
+
+    ``lanes``: the scenario's crossings (:attr:`Scenario.crossings`) or every lane of the
+    network (:func:`bikesim.traffic.network.read_lanes`). Each lane is an entity
+    ``lane/<name>`` whose triangles cover its SUMO centreline shape to half its width on
+    either side, at z = 0. One entity ``markings`` draws white lines
+    (:data:`MARKING_WIDTH` wide, :data:`MARKING_HEIGHT` above the road) on the lane
+    borders: a border between two lanes of one edge (one direction) is dashed
+    (:data:`DASH_LENGTH` line, :data:`DASH_GAP` gap); every other border, the road's
+    edges and the line between opposing directions, is solid, and drawn once where two
+    lanes share it (both shapes with the same vertices, as on the parametric streets).
+    """
+    outlines = [_as_lane(lane) for lane in lanes]
+    entities = []
+    for lane in outlines:
+        entities.append(_entity(WORLD_FRAME, f"lane/{lane.name}", triangles=[_surface(lane)],
+                                metadata=(("sumo_lane", lane.sumo_lane),
+                                          ("width_m", f"{lane.width:g}"))))
+    indices_by_edge: dict[str, set[int]] = {}
+    for lane in outlines:
+        indices_by_edge.setdefault(lane.edge, set()).add(lane.index)
+    lines = []
+    drawn: set[tuple[Point2, ...]] = set()
+
+    def solid(points: list[Point2]) -> None:
+        key = tuple(sorted((round(x, 2), round(y, 2)) for x, y in points))
+        if key not in drawn:
+            drawn.add(key)
+            lines.append(_line(points, _LINE_STRIP))
+
+    for lane in outlines:
+        neighbours = indices_by_edge[lane.edge]
+        half = 0.5 * lane.width
+        left = _offset(lane.points, half)  # SUMO's lane index grows from right to left
+        if lane.index + 1 in neighbours:
+            dashes = _dashes(left, DASH_LENGTH, DASH_GAP)
+            if dashes:
+                lines.append(_line(dashes, _LINE_LIST))
+        else:
+            solid(left)
+        if lane.index - 1 not in neighbours:
+            solid(_offset(lane.points, -half))
+    if lines:
+        entities.append(_entity(WORLD_FRAME, "markings", lines=lines))
+    return _scene(entities)
+
+
+# --- the traffic ---------------------------------------------------------------------------
+
+VEHICLE_HEIGHTS: Final[dict[str, float]] = {
+    "car": 1.5, "van": 2.86, "truck": 2.4, "bus": 3.4, "motorcycle": 1.5,
+}
+"""Drawn height [m] of each vehicle type: SUMO 1.28's defaults for the vehicle classes
+passenger, delivery, truck, bus and motorcycle (SUMO documentation, "Vehicle Type
+Parameter Defaults"), the classes :data:`bikesim.traffic.streams.VEHICLE_TYPES` takes its
+sizes from."""
+DEFAULT_VEHICLE_HEIGHT: Final = 1.5
+"""m; SUMO's default vehicle height, for a type bikesim does not know."""
+DEFAULT_VEHICLE_COLOUR: Final = (0.6, 0.6, 0.6, 1.0)
+
+
+_Look = tuple[Json, float, Json, list[Json]]
+
+
+def _vehicle_look(vehicle_type: str, lane: str, length: float, width: float) -> _Look:
+    """(colour, half height [m], size, metadata) of a vehicle: what its entity shares with
+    every vehicle of its type, lane and size."""
+    known = VEHICLE_TYPES.get(vehicle_type)  # type: ignore[call-overload]
+    if known is None:
+        colour, height = _rgba(*DEFAULT_VEHICLE_COLOUR), DEFAULT_VEHICLE_HEIGHT
+    else:
+        r, g, b = known.colour
+        colour, height = _rgba(r / 255, g / 255, b / 255), VEHICLE_HEIGHTS[vehicle_type]
+    return (colour, 0.5 * height, _point(length, width, height),
+            [{"key": "type", "value": vehicle_type}, {"key": "lane", "value": lane}])
+
+
+def _heading_of(angle: float) -> tuple[float, float, float, float]:
+    """(cos, sin) of the heading of a SUMO angle [deg] and the z, w of its yaw quaternion."""
+    heading = math.radians(90.0 - angle)  # sumo_angle_to_heading
+    return math.cos(heading), math.sin(heading), math.sin(0.5 * heading), math.cos(0.5 * heading)
+
+
+# Memos: a trial has a few vehicle types, lanes and sizes, and its vehicles drive along a
+# few lane segments, each at one SUMO angle.
+_LOOKS: dict[tuple[str, str, float, float], _Look] = {}
+_HEADINGS: dict[float, tuple[float, float, float, float]] = {}
+_EMPTY: Final[list[Json]] = []  # shared by every vehicle entity; never appended to
+
+
+def vehicle_scene(stamp_ns: int, rows: Iterable[Sequence[Any]], lifetime_s: float) -> Json:
+    """The traffic at ``stamp_ns`` [ns] as a ``foxglove.SceneUpdate`` in frame ``world``.
+
+    ``rows``: :attr:`bikesim.traffic.component.TrafficFrame.vehicles` (fields in
+    ``VEHICLE_FIELDS`` order: id, type, lane, front-bumper x and y [m], SUMO angle [deg,
+    0 = north, clockwise], speed, lane position, length, width [m]). Each vehicle is one
+    entity, its id the vehicle's, holding one cube ``length`` × ``width`` ×
+    :data:`VEHICLE_HEIGHTS` [m] standing on the road, its centre half a length behind the
+    front bumper along the heading, coloured as ``VEHICLE_TYPES`` says (grey, 1.5 m high,
+    for a type it does not list). ``lifetime_s`` [s, > 0] is how long Foxglove keeps it
+    without a newer message: a little more than the publishing period, so that a vehicle
+    no longer logged disappears.
+    """
+    if not lifetime_s > 0:
+        raise ValueError(f"a vehicle's lifetime must be positive (0 keeps it forever), got {lifetime_s}")
+    timestamp = time_of(stamp_ns)
+    lifetime = duration_of(lifetime_s)
+    looks, headings = _LOOKS, _HEADINGS
+    entities: list[Json] = []
+    append = entities.append
+    for vehicle_id, vehicle_type, lane, x, y, angle, _speed, _pos, length, width in rows:
+        key = (vehicle_type, lane, length, width)
+        look = looks.get(key)
+        if look is None:
+            look = looks[key] = _vehicle_look(vehicle_type, lane, length, width)
+        colour, half_height, size, metadata = look
+        heading = headings.get(angle)
+        if heading is None:
+            heading = headings[angle] = _heading_of(angle)
+        cos_h, sin_h, qz, qw = heading
+        half_length = 0.5 * length
+        append({
+            "timestamp": timestamp, "frame_id": WORLD_FRAME, "id": vehicle_id, "lifetime": lifetime,
+            "frame_locked": False, "metadata": metadata, "arrows": _EMPTY,
+            "cubes": [{
+                "pose": {"position": {"x": x - half_length * cos_h, "y": y - half_length * sin_h,
+                                      "z": half_height},
+                         "orientation": {"x": 0.0, "y": 0.0, "z": qz, "w": qw}},
+                "size": size,
+                "color": colour,
+            }],
+            "spheres": _EMPTY, "cylinders": _EMPTY, "lines": _EMPTY, "triangles": _EMPTY,
+            "texts": _EMPTY, "models": _EMPTY,
+        })
+    return {"deletions": _EMPTY, "entities": entities}
+
+
+# --- the bicycle ---------------------------------------------------------------------------
+
+def bike_transforms(stamp_ns: int, x_front: float, y_front: float, heading: float, lean: float,
+                    length: float) -> Json:
+    """``world → bicycle`` at ``stamp_ns`` [ns] as a ``foxglove.FrameTransforms``.
+
+    ``x_front``/``y_front``: the front of the footprint [m] (``bike.x``, ``bike.y``);
+    ``heading`` [rad, 0 = +x, counter-clockwise] (``bike.heading``); ``lean`` [rad,
+    positive to the right] (``bike.lean``, 0 for a bicycle that does not lean); ``length``:
+    the footprint's [m]. The frame's origin is the footprint's centre on the ground, half a
+    length behind the front; its rotation is the yaw by ``heading`` about z, then the roll
+    by ``lean`` about the new x: a roll by +φ about x (forward) takes the top of the
+    bicycle towards −y, to the rider's right, so positive lean is a positive roll.
+    """
+    cos_h, sin_h = math.cos(heading), math.sin(heading)
+    half_length = 0.5 * length
+    half_yaw, half_roll = 0.5 * heading, 0.5 * lean
+    cy, sy, cr, sr = math.cos(half_yaw), math.sin(half_yaw), math.cos(half_roll), math.sin(half_roll)
+    sec, nsec = divmod(stamp_ns, _NS_PER_S)
+    return {"transforms": [{
+        "timestamp": {"sec": sec, "nsec": nsec},
+        "parent_frame_id": WORLD_FRAME,
+        "child_frame_id": BICYCLE_FRAME,
+        "translation": {"x": x_front - half_length * cos_h, "y": y_front - half_length * sin_h,
+                        "z": 0.0},
+        # q_yaw(heading) ⊗ q_roll(lean), Hamilton product
+        "rotation": {"x": cy * sr, "y": sy * sr, "z": sy * cr, "w": cy * cr},
+    }]}
+
+
+WHEEL_DIAMETER: Final = 0.70
+"""m; a 28-inch (ISO 622) wheel with its tyre. A footprint shorter than 2.5 wheel diameters
+gets wheels of 0.4 × its length."""
+TYRE_WIDTH: Final = 0.05
+"""m"""
+TUBE: Final = 0.04
+"""m; the frame tubes' thickness."""
+SADDLE_HEIGHT: Final = 0.95
+"""m above the ground."""
+HANDLEBAR_HEIGHT: Final = 1.05
+"""m above the ground."""
+SHOULDER_HEIGHT: Final = 1.45
+"""m above the ground, a seated adult leaning slightly forward."""
+HEAD_DIAMETER: Final = 0.24
+"""m, with a helmet."""
+HEAD_HEIGHT: Final = SHOULDER_HEIGHT + 0.08 + 0.5 * HEAD_DIAMETER
+"""m; the head's centre above the ground."""
+
+_FRAME_COLOUR: Final = (0.10, 0.25, 0.55, 1.0)
+_TYRE_COLOUR: Final = (0.05, 0.05, 0.05, 1.0)
+_RIDER_COLOUR: Final = (1.0, 0.55, 0.0, 1.0)  # a high-visibility jacket
+_HELMET_COLOUR: Final = (0.9, 0.9, 0.9, 1.0)
+
+
+def _pitch_quaternion(angle: float) -> tuple[float, float, float, float]:
+    """Rotation about y by ``angle`` [rad]."""
+    return 0.0, math.sin(0.5 * angle), 0.0, math.cos(0.5 * angle)
+
+
+def _bar(a: tuple[float, float], b: tuple[float, float], thickness: float, colour: Json,
+         y: float = 0.0, depth: float | None = None) -> Json:
+    """A cube from ``a`` to ``b`` (x, z in the bicycle frame [m]) in the plane y = ``y``."""
+    (ax, az), (bx, bz) = a, b
+    length = math.hypot(bx - ax, bz - az)
+    # A rotation by θ about y takes +x to (cos θ, 0, −sin θ): θ = −atan2(dz, dx).
+    quaternion = _pitch_quaternion(-math.atan2(bz - az, bx - ax))
+    return {"pose": _pose(0.5 * (ax + bx), y, 0.5 * (az + bz), quaternion),
+            "size": _point(length, thickness if depth is None else depth, thickness), "color": colour}
+
+
+def bike_scene(length: float, width: float) -> Json:
+    """The bicycle and its rider as a ``foxglove.SceneUpdate`` in frame ``bicycle``
+    (frame-locked, stamp 0, lifetime 0 = forever); publish it once.
+
+    ``length``/``width``: the footprint [m] (the experiment's ``bicycle.length`` and
+    ``bicycle.width``): the wheels touch its front and back, the handlebar spans its width
+    (at most 0.7 m). Entity ``bicycle``: two wheels (cylinders about y), a diamond frame,
+    fork, saddle and handlebar (cubes); entity ``rider``: legs, torso and arms (cubes) and
+    the head (a sphere, centre :data:`HEAD_HEIGHT` above the ground, above the saddle).
+    Heights are those of an adult on a city bicycle; lengths along x scale with the
+    wheelbase.
+    """
+    if not (length > 0 and width > 0):
+        raise ValueError(f"a bicycle needs a positive length and width, got {length} × {width}")
+    diameter = min(WHEEL_DIAMETER, 0.4 * length)
+    r = 0.5 * diameter
+    rear, front = -0.5 * length + r, 0.5 * length - r
+    base = front - rear  # wheelbase [m]
+    frame_colour, tyre_colour = _rgba(*_FRAME_COLOUR), _rgba(*_TYRE_COLOUR)
+    bracket = (rear + 0.41 * base, r - 0.07)  # bottom bracket, 7 cm below the axles
+    seat_top = (rear + 0.30 * base, SADDLE_HEIGHT - 0.12)
+    saddle = (rear + 0.28 * base, SADDLE_HEIGHT)
+    head_top = (front - 0.17 * base, HANDLEBAR_HEIGHT - 0.17)
+    head_bottom = (front - 0.13 * base, r + 0.30)
+    bar = (front - 0.20 * base, HANDLEBAR_HEIGHT)
+    handlebar_width = min(width, 0.7)
+    quarter_turn_about_x = (math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4))
+    wheels = [{"pose": _pose(x, 0.0, r, quarter_turn_about_x), "size": _point(diameter, diameter, TYRE_WIDTH),
+               "bottom_scale": 1.0, "top_scale": 1.0, "color": tyre_colour} for x in (rear, front)]
+    frame = [
+        _bar((rear, r), bracket, TUBE, frame_colour),          # chain stay
+        _bar((rear, r), seat_top, TUBE, frame_colour),         # seat stay
+        _bar(bracket, seat_top, TUBE, frame_colour),           # seat tube
+        _bar(bracket, head_bottom, TUBE, frame_colour),        # down tube
+        _bar(seat_top, head_top, TUBE, frame_colour),          # top tube
+        _bar(head_bottom, head_top, TUBE, frame_colour),       # head tube
+        _bar((front, r), head_bottom, TUBE, frame_colour),     # fork
+        _bar(head_top, bar, TUBE, frame_colour),               # stem
+        _bar(seat_top, saddle, TUBE, frame_colour),            # seat post
+        {"pose": _pose(saddle[0], 0.0, saddle[1] + 0.03), "size": _point(0.26, 0.15, 0.06),
+         "color": _rgba(0.1, 0.1, 0.1)},                      # saddle
+        {"pose": _pose(bar[0], 0.0, bar[1]), "size": _point(TUBE, handlebar_width, TUBE),
+         "color": frame_colour},                               # handlebar
+    ]
+    rider_colour = _rgba(*_RIDER_COLOUR)
+    hip = (saddle[0] + 0.02, SADDLE_HEIGHT + 0.10)
+    shoulder = (hip[0] + 0.22 * base, SHOULDER_HEIGHT)
+    head = (shoulder[0] + 0.05, HEAD_HEIGHT)
+    hand_y = 0.5 * handlebar_width - 0.05
+    rider = [
+        _bar(hip, shoulder, 0.22, rider_colour, depth=0.36),   # torso
+        *(_bar(hip, (bracket[0] + 0.05, bracket[1] + 0.12), 0.12, _rgba(0.15, 0.15, 0.2), y=side)
+          for side in (0.11, -0.11)),                           # legs, feet on the pedals
+        *(_bar(shoulder, (bar[0], bar[1]), 0.08, rider_colour, y=side)
+          for side in (hand_y, -hand_y)),                       # arms
+    ]
+    head_sphere = {"pose": _pose(head[0], 0.0, head[1]),
+                   "size": _point(HEAD_DIAMETER, 0.9 * HEAD_DIAMETER, HEAD_DIAMETER),
+                   "color": _rgba(*_HELMET_COLOUR)}
+    return _scene([
+        _entity(BICYCLE_FRAME, "bicycle", frame_locked=True, cylinders=wheels, cubes=frame),
+        _entity(BICYCLE_FRAME, "rider", frame_locked=True, cubes=rider, spheres=[head_sphere]),
+    ])
