@@ -140,7 +140,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         ego = (None if traffic_settings.ego == "off" else
                Ego(traffic_settings.ego, experiment.bicycle.length, experiment.bicycle.width))
         with SumoSimulation(scenario.net_file, step_ns, seed=int(rng.integers(0, 2**31 - 1)),
-                            report_collisions=ego is not None) as simulation:
+                            with_ego=ego is not None) as simulation:
             traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego)
             synthetic = CriticalGapRider(
                 CriticalGapParams(rider.critical_gap, rider.reaction_time, rider.pedal_torque,

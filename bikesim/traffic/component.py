@@ -136,8 +136,8 @@ class GapControlledTraffic(Component):
         self.ego = ego
         if ego is not None:
             self.reads = ("bike.s", "bike.x", "bike.y", "bike.heading")
-            if not simulation.report_collisions:
-                raise SumoError("a simulation with the ego in it must report collisions")
+            if not simulation.with_ego:
+                raise SumoError("the simulation was not started for an ego (with_ego=True)")
         self.crossing_order = tuple(crossings)
         self.crossings = {c.name: c for c in crossings}
         self.plan = {vehicle.vehicle_id: vehicle for vehicle in plan}

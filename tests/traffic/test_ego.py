@@ -83,7 +83,7 @@ def run(ego: Ego | None, bicycle: StandingBicycle, designs: list[StreamDesign], 
     ctx = TrialContext(Clock(), SignalBus(), EventQueue(), events,
                        PhaseMachine(events, len(scenario.crossings)), np.random.default_rng(0))
     with SumoSimulation(scenario.net_file, STEP_NS, seed=1,
-                        report_collisions=ego is not None) as simulation:
+                        with_ego=ego is not None) as simulation:
         components = [bicycle, GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego),
                       CrossingDetector(scenario.crossings, LENGTH, WIDTH, 0.001, end_on_collision=False)]
         result = Master(ctx, components).run(max_ticks=round(seconds * 1000))
@@ -141,11 +141,12 @@ def test_non_yielding_traffic_keeps_its_designed_arrivals_and_sumo_sees_the_same
     for event in arrivals:
         assert abs(ours[event.data["vehicle"]] - (event.data["designed"] - 0.5 * WIDTH / 11.0)
                    ) <= STEP_NS / 1e9 + 1e-9
-    # SUMO reports the first, in the same SUMO step. (A car that drove through a vehicle
-    # leaves SUMO's lane order stale, so it reports no later ones; a real car cannot.)
+    # SUMO (its sublane model keeping the bicycle's lateral position) reports each of
+    # them in the same SUMO step.
     sumos = {e.data["vehicle"]: e.time for e in events.of_kind("sumo_collision")}
-    assert set(sumos) == {"near.000"}
-    assert abs(sumos["near.000"] - ours["near.000"]) <= STEP_NS / 1e9 + 1e-9
+    assert set(sumos) == set(ours)
+    for vehicle, when in ours.items():
+        assert abs(sumos[vehicle] - when) <= STEP_NS / 1e9 + 1e-9
 
 
 def test_yielding_traffic_brakes_for_a_bicycle_standing_in_its_lane(street: Scenario) -> None:
