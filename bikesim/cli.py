@@ -87,6 +87,7 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
     experiment = loaded.experiment
     who = participant if participant is not None else experiment.participants[0]
     loaded.participant_index(who)
+    plans = loaded.trials_for(who)  # drawn gaps differ between participants
     folder = (out if out is not None else Path(experiment.output.folder)) / experiment.name / who
     existing = sorted(folder.glob("trial-*.mcap*")) if folder.is_dir() else []
     if existing:
@@ -100,13 +101,13 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
     session = SessionLog(folder / "session.jsonl")
     session.append("session_start", experiment=experiment.name, participant=who,
                    seed=experiment.seed, protocol_sha256=loaded.sha256,
-                   plan=[plan.conditions() for plan in loaded.trials])
+                   plan=[plan.conditions() for plan in plans])
     table = Table(*RESULT_COLUMNS, title=f"{experiment.name} — {who}")
     gaps = Table("trial", *GAP_COLUMNS, title="lags and gaps at the conflict points [s]")
-    for plan in loaded.trials:
+    for plan in plans:
         path = folder / f"trial-{plan.index:03d}.mcap"
         session.append("trial_start", trial=plan.index, file=path.name)
-        stderr.print(f"trial {plan.index}/{len(loaded.trials)} …", highlight=False)
+        stderr.print(f"trial {plan.index}/{len(plans)} …", highlight=False)
         result = run_trial(loaded, plan, who, path, pace=pace)
         session.append("trial_end", trial=plan.index, file=path.name,
                        outcome=result.summary["outcome"], reason=result.summary["reason"])
@@ -143,21 +144,77 @@ def recover(
 
 
 @app.command()
-def review(trial: Annotated[Path, typer.Argument(help="A trial-NNN.mcap file.")]) -> None:
-    """Print a trial's summary and events, read back from the file alone."""
-    _guarded(lambda: _review(trial))
+def review(
+    trial: Annotated[Path, typer.Argument(
+        help="A trial-NNN.mcap file, or a folder searched recursively for them.")],
+    plot: Annotated[Path | None, typer.Option(
+        help="Draw the trial's time–space diagram, speed and torques (.png, .pdf or .svg).")] = None,
+    export: Annotated[Path | None, typer.Option(
+        help="Write one table per channel (bike_state.parquet, …) into this folder.")] = None,
+    table_format: Annotated[str | None, typer.Option(
+        "--format", help="Format of --export: parquet (default) or csv.")] = None,
+    csv: Annotated[Path | None, typer.Option(
+        help="Also write the one-row-per-trial table to this new CSV file.")] = None,
+    parquet: Annotated[Path | None, typer.Option(
+        help="Also write the one-row-per-trial table to this new Parquet file.")] = None,
+) -> None:
+    """Print a trial's summary and events, or one row per trial of a folder, read back from
+    the files alone."""
+    _guarded(lambda: _review(trial, plot=plot, export=export, table_format=table_format, csv=csv,
+                             parquet=parquet))
 
 
-def _review(path: Path) -> None:
-    from bikesim.record.mcap import read_trial
-    from bikesim.review.tables import GAP_COLUMNS, RESULT_COLUMNS, gap_rows, result_row
+def _review(path: Path, *, plot: Path | None = None, export: Path | None = None,
+            table_format: str | None = None, csv: Path | None = None,
+            parquet: Path | None = None) -> None:
+    from bikesim.review.export import check_format, check_new_file
 
-    trial = read_trial(path, topics=["/trial/summary", "/trial/events"])
-    meta = trial.metadata.get("trial", {})
-    summaries = trial.topic("/trial/summary")
-    if not summaries:
-        raise InputError("the trial file has no /trial/summary message", file=path)
-    summary = summaries[-1][1]
+    # Every option is checked before any file is read or written.
+    if path.is_dir():
+        for option, value in (("--plot", plot), ("--export", export), ("--format", table_format)):
+            if value is not None:
+                raise InputError(f"{option} takes one trial file, not a folder", file=path)
+    if table_format is not None and export is None:
+        raise InputError("goes with --export", field="--format", value=table_format,
+                         has_value=True)
+    fmt = check_format(table_format if table_format is not None else "parquet")
+    if plot is not None:
+        from bikesim.review.plot import check_plot_path
+
+        check_plot_path(plot)
+    for option, target in (("--csv", csv), ("--parquet", parquet)):
+        if target is not None:
+            check_new_file(target, option)
+    views = _review_folder(path) if path.is_dir() else [_review_file(path, plot, export, fmt)]
+    if csv is not None or parquet is not None:
+        from bikesim.review.export import write_table
+        from bikesim.review.folder import trials_table
+
+        table = trials_table(views)
+        if csv is not None:
+            write_table(table, csv, "csv")
+            stdout.print(f"trials table: {csv}")
+        if parquet is not None:
+            write_table(table, parquet, "parquet")
+            stdout.print(f"trials table: {parquet}")
+
+
+def _review_file(path: Path, plot: Path | None, export: Path | None, fmt: str) -> Any:
+    """Print one trial; draw and export it when asked. Returns its TrialView."""
+    from bikesim.review.tables import (
+        CLOSEST_COLUMNS,
+        COLLISION_COLUMNS,
+        GAP_COLUMNS,
+        RESULT_COLUMNS,
+        closest_rows,
+        collision_rows,
+        gap_rows,
+        result_row,
+    )
+    from bikesim.review.trial import open_trial
+
+    view = open_trial(path)
+    meta, summary = view.metadata, view.summary
     stdout.print(f"{path}: experiment {meta.get('experiment', '?')}, participant "
                  f"{meta.get('participant', '?')}, trial {meta.get('trial_index', '?')}, "
                  f"seed {meta.get('seed', '?')}, {meta.get('sumo_version', '?')}")
@@ -168,12 +225,57 @@ def _review(path: Path) -> None:
     for row in gap_rows(summary):
         gaps.add_row(*row)
     stdout.print(gaps)
+    closest = Table(*CLOSEST_COLUMNS, title="closest approach per lane, from the bicycle starting")
+    for row in closest_rows(summary):
+        closest.add_row(*row)
+    stdout.print(closest)
+    collisions = collision_rows(summary)
+    if collisions:
+        found = Table(*COLLISION_COLUMNS, title="collisions")
+        for row in collisions:
+            found.add_row(*row)
+        stdout.print(found)
+    else:
+        stdout.print("collisions: none (neither bikesim's footprints nor SUMO report one)")
     events = Table("t [s]", "event", "details", title="events")
-    for _stamp, event in trial.topic("/trial/events"):
+    for event in view.events:
         details = ", ".join(f"{k}={_brief(v)}" for k, v in event.items()
                             if k not in {"kind", "t"} and v is not None)
         events.add_row(f"{event['t']:.3f}", event["kind"], details)
     stdout.print(events)
+    if plot is not None:
+        from bikesim.review.plot import plot_trial
+
+        plot_trial(view, plot)
+        stdout.print(f"plot: {plot}")
+    if export is not None:
+        from bikesim.review.export import check_format, export_tables
+
+        written = export_tables(view, export, check_format(fmt))
+        stdout.print(f"exported {len(written)} tables to {export}: "
+                     f"{', '.join(p.name for p in written)}")
+    return view
+
+
+def _review_folder(folder: Path) -> list[Any]:
+    """Print one row per finished trial under ``folder``. Returns their TrialViews."""
+    from bikesim.review.folder import find_trials, open_trials
+    from bikesim.review.tables import FOLDER_COLUMNS, folder_row
+
+    files = find_trials(folder)
+    if not files.finished:
+        raise InputError("holds no finished trial files (trial-*.mcap)"
+                         + (f"; {len(files.partial)} unfinished (.partial)" if files.partial else ""),
+                         file=folder)
+    views = open_trials(files.finished)
+    table = Table(*FOLDER_COLUMNS, title=f"{folder}: {len(views)} trials")
+    for view in views:
+        table.add_row(*folder_row(view.metadata, view.summary))
+    stdout.print(table)
+    if files.partial:
+        stdout.print(f"skipped {len(files.partial)} unfinished trial files (.partial): "
+                     + ", ".join(str(p) for p in files.partial))
+    return views
 
 
 vehicle_app = typer.Typer(no_args_is_help=True, help="Look at a vehicle model before simulating it.")

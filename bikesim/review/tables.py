@@ -25,6 +25,11 @@ def _accepted(accepted: Mapping[str, Any] | None) -> str:
     return f"{accepted['lane']} {label} {designed:.3f}→{_seconds(achieved)}"
 
 
+def accepted_label(accepted: Mapping[str, Any] | None) -> str:
+    """The accepted gap as the results row prints it: ``near gap 3 4.000→4.000 s``."""
+    return _accepted(accepted)
+
+
 def _closest(lane: Mapping[str, Any]) -> str:
     distance, ttc = lane.get("min_distance"), lane.get("min_ttc")
     return (("—" if distance is None else f"{distance['value']:.2f} m") + " / "
@@ -61,4 +66,68 @@ def result_row(trial: int, summary: Mapping[str, Any]) -> list[str]:
         spare,
         closest,
         "—" if not errors else f"{max(errors) * 1e3:.3f} ms",
+    ]
+
+
+CLOSEST_COLUMNS = ("lane", "min distance", "at", "vehicle", "min TTC", "at", "vehicle")
+
+
+def _at(value: Mapping[str, Any] | None, unit: str, digits: int) -> list[str]:
+    if value is None:
+        return ["—", "—", "—"]
+    return [f"{value['value']:.{digits}f} {unit}", _seconds(value["t"], 2), str(value["vehicle"])]
+
+
+def closest_rows(summary: Mapping[str, Any]) -> list[list[str]]:
+    """One row per lane: the minimum distance and minimum time-to-collision, each with
+    its time and vehicle."""
+    return [[lane["lane"], *_at(lane.get("min_distance"), "m", 3), *_at(lane.get("min_ttc"), "s", 3)]
+            for lane in summary["lanes"]]
+
+
+COLLISION_COLUMNS = ("t", "detected by", "vehicle", "lane", "relative speed")
+
+
+def collision_rows(summary: Mapping[str, Any]) -> list[list[str]]:
+    """Every collision: bikesim's geometric ones (``collisions``) and SUMO's (``sumo_collisions``),
+    in time order."""
+    found = [("bikesim", event) for event in summary.get("collisions", [])]
+    found += [("SUMO", event) for event in summary.get("sumo_collisions", [])]
+    found.sort(key=lambda pair: pair[1]["t"])
+    return [[_seconds(event["t"]), source, str(event.get("vehicle", "—")), str(event.get("lane", "—")),
+             "—" if event.get("relative_speed") is None else f"{event['relative_speed']:.2f} m/s"]
+            for source, event in found]
+
+
+FOLDER_COLUMNS = ("experiment", "participant", "trial", "outcome", "accepted gap (designed→achieved)",
+                  "start delay", "crossing time", "time to spare", "min distance", "min TTC")
+
+
+def folder_row(metadata: Mapping[str, str], summary: Mapping[str, Any]) -> list[str]:
+    """One trial of a folder, in :data:`FOLDER_COLUMNS` order; per-lane measures as
+    ``lane value`` pairs in crossing order."""
+    lanes = summary["lanes"]
+
+    def per_lane(cell: Any) -> str:
+        return ", ".join(f"{lane['lane']} {cell(lane)}" for lane in lanes)
+
+    def distance(lane: Mapping[str, Any]) -> str:
+        value = lane.get("min_distance")
+        return "—" if value is None else f"{value['value']:.2f} m"
+
+    def ttc(lane: Mapping[str, Any]) -> str:
+        value = lane.get("min_ttc")
+        return "—" if value is None else _seconds(value["value"], 2)
+
+    return [
+        metadata.get("experiment", "?"),
+        metadata.get("participant", "?"),
+        metadata.get("trial_index", "?"),
+        summary["outcome"],
+        _accepted(summary["accepted_gap"]),
+        _seconds(summary["start_delay"]),
+        _seconds(summary["crossing_time"]),
+        per_lane(lambda lane: _seconds(lane["time_to_spare"], 2)),
+        per_lane(distance),
+        per_lane(ttc),
     ]

@@ -1,0 +1,105 @@
+"""Many trials at once: a participant's or an experiment's folder as one row per trial."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from bikesim.errors import InputError
+from bikesim.review.trial import TrialView, open_trial
+
+TRIAL_PATTERN = "trial-*.mcap"
+PARTIAL_PATTERN = "trial-*.mcap.partial"
+
+
+@dataclass(frozen=True)
+class TrialFiles:
+    """The finished trial files under a folder and the unfinished (``.partial``) ones."""
+
+    finished: list[Path]
+    partial: list[Path]
+
+
+def find_trials(folder: Path) -> TrialFiles:
+    """Every ``trial-*.mcap`` under ``folder`` (recursively), and the ``.partial`` files
+    left by trials that did not finish, each sorted by path."""
+    if not folder.is_dir():
+        raise InputError("no such folder", file=folder)
+    finished = sorted(p for p in folder.rglob(TRIAL_PATTERN) if p.is_file())
+    partial = sorted(p for p in folder.rglob(PARTIAL_PATTERN) if p.is_file())
+    return TrialFiles(finished, partial)
+
+
+def _smallest(values: Iterable[float | None]) -> float | None:
+    present = [value for value in values if value is not None]
+    return min(present) if present else None
+
+
+def _closest(lane: Mapping[str, Any], name: str) -> Mapping[str, Any]:
+    value = lane.get(name)
+    return value if isinstance(value, Mapping) else {}
+
+
+def trial_record(view: TrialView) -> dict[str, Any]:
+    """One trial's measures as flat columns (SI units: s, m).
+
+    ``time_to_spare``, ``min_distance`` and ``min_ttc`` are the smallest over the
+    lanes; ``<measure>.<lane>`` columns give each lane's value, and
+    ``min_distance_t.<lane>``/``min_distance_vehicle.<lane>`` (and the same for
+    ``min_ttc``) when and with which vehicle it happened.
+    """
+    meta, summary = view.metadata, view.summary
+    accepted = summary.get("accepted_gap") or {}
+    lanes = summary.get("lanes", [])
+    record: dict[str, Any] = {
+        "experiment": meta.get("experiment"),
+        "participant": meta.get("participant"),
+        "trial": int(meta["trial_index"]) if meta.get("trial_index", "").isdigit() else None,
+        "outcome": summary.get("outcome"),
+        "reason": summary.get("reason"),
+        "duration": summary.get("duration"),
+        "accepted_gap_lane": accepted.get("lane"),
+        "accepted_gap_kind": accepted.get("kind"),
+        "accepted_gap_index": accepted.get("index"),
+        "accepted_gap_designed": accepted.get("designed"),
+        "accepted_gap_achieved": accepted.get("achieved"),
+        "start_delay": summary.get("start_delay"),
+        "crossing_time": summary.get("crossing_time"),
+        "time_to_spare": _smallest(lane.get("time_to_spare") for lane in lanes),
+        "min_distance": _smallest(_closest(lane, "min_distance").get("value") for lane in lanes),
+        "min_ttc": _smallest(_closest(lane, "min_ttc").get("value") for lane in lanes),
+        "collisions": len(summary.get("collisions", [])),
+        "sumo_collisions": len(summary.get("sumo_collisions", [])),
+    }
+    for lane in lanes:
+        name = lane["lane"]
+        record[f"time_to_spare.{name}"] = lane.get("time_to_spare")
+        for measure in ("min_distance", "min_ttc"):
+            closest = _closest(lane, measure)
+            record[f"{measure}.{name}"] = closest.get("value")
+            record[f"{measure}_t.{name}"] = closest.get("t")
+            record[f"{measure}_vehicle.{name}"] = closest.get("vehicle")
+    record["file"] = str(view.path)
+    return record
+
+
+def open_trials(paths: Iterable[Path]) -> list[TrialView]:
+    """Open every file (a :class:`TrialFileError` for the first that is not a finished bikesim
+    trial), sorted by experiment, participant and trial index."""
+    views = [open_trial(path) for path in paths]
+
+    def key(view: TrialView) -> tuple[str, str, int, str]:
+        index = view.metadata.get("trial_index", "")
+        return (view.metadata.get("experiment", ""), view.metadata.get("participant", ""),
+                int(index) if index.isdigit() else -1, str(view.path))
+
+    return sorted(views, key=key)
+
+
+def trials_table(views: Iterable[TrialView]) -> pd.DataFrame:
+    """One row per trial (:func:`trial_record`), in the order given."""
+    return pd.DataFrame.from_records([trial_record(view) for view in views])
