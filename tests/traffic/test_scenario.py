@@ -11,7 +11,7 @@ import pytest
 from bikesim.errors import NetworkBuildError
 from bikesim.traffic.geometry import LaneCentreline, footprints_overlap
 from bikesim.traffic.scenario import load_scenario
-from tests.conftest import TWO_LANE_STREET
+from tests.conftest import TWO_LANE_STREET, run_cli
 
 LANE_WIDTH = 3.06  # m, the 10 ft street of Powell, Stroh & Thomas (Hank)
 
@@ -55,6 +55,37 @@ def test_a_network_netconvert_rejects_surfaces_its_message(tmp_path: Path) -> No
     with pytest.raises(NetworkBuildError, match=r"netconvert rejected the network: .*nowhere"):
         load_scenario(folder, cache_dir=tmp_path / "cache")
     assert not list((tmp_path / "cache" / "networks").glob("*.tmp.net.xml"))
+
+
+@pytest.mark.parametrize(("start", "heading"), [
+    ("[450.0, -3.36]", "90"),   # beyond the street's east end: the path misses both lanes
+    ("[0.0, -3.36]", "270"),    # facing away from the street
+])
+def test_a_conflict_point_off_the_network_is_one_line_naming_the_lane(
+        tmp_path: Path, start: str, heading: str) -> None:
+    folder = tmp_path / "street"
+    shutil.copytree(TWO_LANE_STREET, folder)
+    spec = folder / "scenario.yaml"
+    text = spec.read_text()
+    text = text.replace("start: [0.0, -3.36]", f"start: {start}").replace("heading_deg: 90",
+                                                                          f"heading_deg: {heading}")
+    spec.write_text(text)
+    experiment = tmp_path / "e.yaml"
+    experiment.write_text(f"""
+name: off
+seed: 1
+traffic: {{scenario: "{folder}"}}
+rider: {{critical_gap: 3.0, pedal_torque: 30.0}}
+trials:
+  - lanes: {{near: {{lag: 2.0, speed: 11.2}}, far: {{lag: 3.0, speed: 11.2}}}}
+""")
+    done = run_cli("validate", experiment, cwd=tmp_path)
+    assert done.returncode == 2 and done.stdout == ""
+    line = done.stderr.strip()
+    assert "\n" not in line
+    lanes_line = next(i for i, row in enumerate(text.splitlines(), 1) if row.strip().startswith("near:"))
+    assert line == (f"bikesim: error: {spec}:{lanes_line}: lanes.near: 'eastbound_0': the rider's "
+                    "path does not cross this lane ahead of the kerb")
 
 
 def test_positions_along_a_polyline_lane_follow_its_segments() -> None:
