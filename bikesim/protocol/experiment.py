@@ -6,9 +6,9 @@ Every field is documented with its unit; unknown keys are errors. See
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, StringConstraints, field_validator
+from pydantic import Discriminator, Field, StringConstraints, Tag, field_validator, model_validator
 
 from bikesim.protocol.base import StrictModel
 from bikesim.traffic.streams import GapDefinition, VehicleTypeName
@@ -90,8 +90,55 @@ class BicycleSettings(StrictModel):
                 if key not in skip and value is not None}
 
 
+MotorcycleLongitudinalPresetName = Literal["YamahaRD125"]
+"""Must name exactly the presets in :data:`bikesim.vehicles.motorcycle.LONGITUDINAL_PRESETS`."""
+
+MotorcycleLateralPresetName = Literal["Sharp1971"]
+"""Must name exactly the presets in :data:`bikesim.vehicles.motorcycle.LATERAL_PRESETS`."""
+
+MOTORCYCLE_WIDTH = 0.8
+"""m; the default footprint width of a motorcycle: about the handlebar span of a small
+road machine such as the Yamaha RD125 (assumed, not sourced), wider than its tyres
+and tank."""
+
+MOTORCYCLE_LENGTH = (0.5, 4.0)
+"""m; a motorcycle's footprint length lies in (low, high], given or from its geometry."""
+
+
+class MotorcycleSettings(StrictModel):
+    """The motorcycle of Arioui et al. (2010), doi:10.1109/TMECH.2009.2035499
+    (:class:`bikesim.vehicles.motorcycle_vehicle.MotorcycleVehicle`).
+
+    longitudinal_preset: a parameter set of eq. 36 (engine map, clutch, gearbox, tyres,
+    brakes, aero), :mod:`bikesim.vehicles.motorcycle_longitudinal`; longitudinal_overrides:
+    any of its parameters by name, in its units (SI, but for the engine map in rev/min):
+    a number, a list of numbers for ``gear_ratios``, a mapping ``{speeds_rpm, throttles,
+    torque}`` for ``engine_map``. lateral_preset: the parameters of Sharp's (1971) lateral
+    model (eq. 37), :mod:`bikesim.vehicles.motorcycle_lateral`; lateral_overrides: any of
+    its 25 parameters by Sharp's symbol (SI units).
+
+    length/width: the footprint [m] for lane entry, exit, collisions and the ego in SUMO;
+    length left out is the lateral geometry's ``R_r + wheelbase + R_f``
+    (:func:`~bikesim.vehicles.motorcycle_vehicle.footprint_length`, 2.02 m for Sharp's
+    machine; the load writes it in), width left out :data:`MOTORCYCLE_WIDTH`. large_lean: gravity acts through
+    ``tan φ`` instead of ``φ`` in the roll and steer equations (exact steady turns).
+    """
+
+    longitudinal_preset: MotorcycleLongitudinalPresetName = "YamahaRD125"
+    longitudinal_overrides: dict[str, Any] = Field(default_factory=dict)
+    lateral_preset: MotorcycleLateralPresetName = "Sharp1971"
+    lateral_overrides: dict[str, float] = Field(default_factory=dict)
+    length: float | None = Field(None, gt=MOTORCYCLE_LENGTH[0], le=MOTORCYCLE_LENGTH[1])
+    width: float = Field(MOTORCYCLE_WIDTH, gt=0.3, le=2.0)
+    large_lean: bool = True
+
+
+MOTORCYCLE_RIDER = "motorcycle_critical_gap"
+"""``rider.model`` of the synthetic motorcyclist."""
+
+
 class RiderSettings(StrictModel):
-    """The synthetic critical-gap rider (:mod:`bikesim.riders.critical_gap`).
+    """The synthetic critical-gap rider of a bicycle (:mod:`bikesim.riders.critical_gap`).
 
     critical_gap [s]; reaction_time [s]; pedal_torque [N·m]; max_cadence_rpm [rev/min];
     torque_ripple [-]: how much the torque varies over the pedal stroke, ``T·(1 − a·cos 2θ)``
@@ -110,6 +157,52 @@ class RiderSettings(StrictModel):
     pedal_torque: float = Field(gt=0, le=200)
     max_cadence_rpm: float = Field(80.0, gt=0, le=200)
     torque_ripple: float = Field(0.0, ge=0, le=1)
+
+    @field_validator("model", mode="before")
+    @classmethod
+    def _known_model(cls, model: Any) -> Any:
+        # Any model name other than the motorcycle rider's lands here (see _rider_kind).
+        if model != "critical_gap":
+            raise ValueError(f"must be critical_gap (pedals a bicycle) or {MOTORCYCLE_RIDER} "
+                             "(rides a motorcycle)")
+        return model
+
+
+class MotorcycleRiderSettings(StrictModel):
+    """The synthetic critical-gap motorcyclist (:mod:`bikesim.riders.motorcycle_rider`).
+
+    The gap judgement is the bicycle rider's: critical_gap [s], reaction_time [s] from
+    the gap opening to letting the clutch out. It then launches from rest and cruises at
+    cruise_speed [m/s] (:class:`~bikesim.riders.motorcycle_controls.LaunchCruise`), at
+    least 1 m/s so that the speed controller's 0.5 m/s dead band lets it go, and steers
+    along the straight crossing path with Arioui et al.'s (2010) eq. 41 lean rider
+    (:class:`~bikesim.riders.motorcycle_controls.PathSteering`), feet down below the
+    lowest design speed (4 m/s). steer_noise: standard deviation of a steer torque [N·m]
+    added each period while it balances, drawn from the trial's generator (a real rider's
+    unsteadiness). period: how often it perceives and works the controls [s], an integer
+    multiple of the timestep.
+    """
+
+    model: Literal["motorcycle_critical_gap"]
+    period: float = Field(0.01, gt=0, le=0.1)
+    critical_gap: float = Field(gt=0, le=30)
+    reaction_time: float = Field(0.5, ge=0, le=5)
+    cruise_speed: float = Field(ge=1.0, le=50)
+    steer_noise: float = Field(0.0, ge=0, le=50, description="N·m, while balancing")
+
+
+def _rider_kind(value: Any) -> str:
+    """The rider model's tag. The tags name no key of a rider, so an error's field path
+    (from which the tag is dropped) is the file's; a model that is neither rider's is
+    refused by :meth:`RiderSettings._known_model` at ``rider.model``."""
+    model = value.get("model") if isinstance(value, dict) else getattr(value, "model", None)
+    return "motorcycle rider" if model == MOTORCYCLE_RIDER else "bicycle rider"
+
+
+AnyRider = Annotated[Annotated[RiderSettings, Tag("bicycle rider")]
+                     | Annotated[MotorcycleRiderSettings, Tag("motorcycle rider")],
+                     Discriminator(_rider_kind)]
+"""``rider``: the bicycle's rider unless ``model`` names the motorcyclist."""
 
 
 Gap = Annotated[float, Field(gt=0, le=600)]
@@ -264,18 +357,35 @@ class OutputSettings(StrictModel):
 
 
 class Experiment(StrictModel):
-    """A whole experiment file. timestep: the master's base step [s]."""
+    """A whole experiment file. timestep: the master's base step [s].
+
+    The vehicle is ``bicycle`` (:class:`BicycleSettings`) or ``motorcycle``
+    (:class:`MotorcycleSettings`), exactly one, ridden by the matching ``rider``; a file
+    that gives neither and whose rider pedals gets the default bicycle (the load checks
+    the rest, :func:`bikesim.protocol.load.load_experiment`).
+    """
 
     name: Name
     description: str = ""
     seed: int = Field(ge=0, lt=2**63)
     timestep: float = Field(0.001, gt=0, le=0.1)
     traffic: TrafficSettings
-    bicycle: BicycleSettings = BicycleSettings()
-    rider: RiderSettings
+    bicycle: BicycleSettings | None = None
+    motorcycle: MotorcycleSettings | None = None
+    rider: AnyRider
     participants: list[Name] = Field(default_factory=lambda: ["P01"], min_length=1)
     trials: list[TrialSettings] = Field(min_length=1, max_length=10000)
     output: OutputSettings = OutputSettings()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_bicycle(cls, data: Any) -> Any:
+        # Files written before motorcycles existed leave the bicycle out to get the default.
+        if isinstance(data, dict) and "bicycle" not in data and "motorcycle" not in data:
+            rider = data.get("rider")
+            if not (isinstance(rider, dict) and rider.get("model") == MOTORCYCLE_RIDER):
+                return {**data, "bicycle": {}}
+        return data
 
     @field_validator("participants")
     @classmethod

@@ -59,46 +59,84 @@ TRIAL_SUMMARY = ChannelSpec("/trial/summary", "bikesim.TrialSummary", _object(
     additional=True,
 ))
 
-BIKE_STATE = ChannelSpec("/bike/state", "bikesim.BikeState", _object(
-    "bikesim.BikeState",
-    {
-        "s": _number("front of the bicycle along the rider's path [m]"),
-        "x": _number("front of the bicycle, SUMO x [m]"),
-        "y": _number("front of the bicycle, SUMO y [m]"),
-        "heading": _number("heading [rad], 0 = +x, counter-clockwise"),
-        "speed": _number("[m/s]"),
-        "accel": _number("[m/s²]"),
-        "cadence": _number("crank speed at which the pedals engage the freewheel [rad/s]"),
-        "crank_angle": _number("right crank from top dead centre [rad], in [0, 2π)"),
-        "drive_force": _number("propulsive force at the road [N]"),
-    },
-    optional={  # a leaning bicycle (Whipple model)
-        "lean": _number("lean [rad], positive to the right"),
-        "steer": _number("steer [rad], positive to the right"),
-        "lean_rate": _number("[rad/s]"),
-        "steer_rate": _number("[rad/s]"),
-        "yaw": _number("heading of the rear frame relative to the path [rad], positive right"),
-        "offset": _number("rear contact to the right of the path [m]"),
-        "steer_torque_required": _number("steer torque the rider applies, steered by angle [N·m]"),
-    },
-))
+def _integer(description: str) -> dict[str, Any]:
+    return {"type": "integer", "description": description}
 
-RIDER_INPUT = ChannelSpec("/rider/input", "bikesim.RiderInput", _object(
-    "bikesim.RiderInput",
-    {
-        "pedal_torque": _number("torque on the cranks [N·m]"),
-        "front_brake_force": _number("front wheel's braking force at the road [N]"),
-        "rear_brake_force": _number("rear wheel's braking force at the road [N]"),
-    },
-    optional={  # a rider who balances a leaning bicycle
-        "steer_torque": _number("[N·m]"),
-        "lean_torque": _number("upper-body lean torque [N·m]"),
-        "upright_support": {"type": "boolean", "description": "holding the bicycle up (foot down)"},
-        "steer_angle": _number("measured handlebar angle [rad]"),
-        "steer_rate": _number("[rad/s]"),
-        "steer_accel": _number("[rad/s²]"),
-    },
-))
+
+def _boolean(description: str) -> dict[str, Any]:
+    return {"type": "boolean", "description": description}
+
+
+BIKE_STATE = ChannelSpec("/bike/state", "bikesim.BikeState", {
+    **_object(
+        "bikesim.BikeState",
+        {
+            "s": _number("front of the vehicle along the rider's path [m]"),
+            "x": _number("front of the vehicle, SUMO x [m]"),
+            "y": _number("front of the vehicle, SUMO y [m]"),
+            "heading": _number("heading [rad], 0 = +x, counter-clockwise"),
+            "speed": _number("[m/s]"),
+            "accel": _number("[m/s²]"),
+        },
+        optional={
+            # a bicycle
+            "cadence": _number("crank speed at which the pedals engage the freewheel [rad/s]"),
+            "crank_angle": _number("right crank from top dead centre [rad], in [0, 2π)"),
+            "drive_force": _number("propulsive force at the road [N]"),
+            # a leaning bicycle (Whipple model) or a motorcycle (Sharp's model)
+            "lean": _number("lean (roll) [rad], positive to the right"),
+            "steer": _number("steer [rad], positive to the right"),
+            "lean_rate": _number("[rad/s]"),
+            "steer_rate": _number("[rad/s]"),
+            "yaw": _number("heading of the rear frame relative to the path [rad], positive right"),
+            "offset": _number("rear contact to the right of the path [m]"),
+            "steer_torque_required": _number("steer torque the rider applies, steered by angle [N·m]"),
+            # a motorcycle (Arioui et al. 2010, eq. 36)
+            "engine_rpm": _number("engine speed [rev/min]"),
+            "gear": _integer("gear engaged (0: neutral)"),
+            "clutch_locked": _boolean("the clutch is locked: the engine turns with the rear wheel"),
+            "rear_wheel_speed": _number("rear wheel spin [rad/s]"),
+        },
+    ),
+    # Each vehicle's own fields come all together: a message is a bicycle's or a motorcycle's.
+    "oneOf": [
+        {"required": ["cadence", "crank_angle", "drive_force"]},
+        {"required": ["engine_rpm", "gear", "clutch_locked", "rear_wheel_speed", "lean", "steer",
+                      "lean_rate", "steer_rate", "yaw", "offset"]},
+    ],
+})
+
+RIDER_INPUT = ChannelSpec("/rider/input", "bikesim.RiderInput", {
+    **_object(
+        "bikesim.RiderInput",
+        {},
+        required=False,
+        optional={
+            # a cyclist
+            "pedal_torque": _number("torque on the cranks [N·m]"),
+            "front_brake_force": _number("front wheel's braking force at the road [N]"),
+            "rear_brake_force": _number("rear wheel's braking force at the road [N]"),
+            # a rider who balances a leaning bicycle or a motorcycle
+            "steer_torque": _number("[N·m]"),
+            "lean_torque": _number("upper-body lean torque [N·m]"),
+            "upright_support": _boolean("holding the vehicle up (foot down)"),
+            "steer_angle": _number("measured handlebar angle [rad]"),
+            "steer_rate": _number("[rad/s]"),
+            "steer_accel": _number("[rad/s²]"),
+            # a motorcyclist's controls (Arioui et al. 2010)
+            "throttle": _number("throttle opening [0..1]"),
+            "front_brake": _number("front brake lever [0..1]"),
+            "rear_brake": _number("rear brake pedal [0..1]"),
+            "clutch": _number("clutch engagement [0..1], 1: lever released"),
+            "gear": _integer("gear selected (0: neutral)"),
+        },
+    ),
+    "oneOf": [
+        {"required": ["pedal_torque", "front_brake_force", "rear_brake_force"]},
+        {"required": ["throttle", "front_brake", "rear_brake", "clutch", "gear", "steer_torque",
+                      "upright_support"]},
+    ],
+})
 
 _VEHICLE_ROW = {
     "type": "array",

@@ -1,9 +1,13 @@
-"""A deterministic critical-gap rider: waits, takes the first big-enough gap, pedals across."""
+"""A deterministic critical-gap rider: waits, takes the first big-enough gap, pedals across.
+
+The judgement itself (:class:`GapJudge`) is shared with the synthetic motorcyclist
+(:mod:`bikesim.riders.motorcycle_rider`).
+"""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -45,16 +49,84 @@ def stroke_factor(ripple: float, crank_angle: float) -> float:
     return 1.0 - ripple * math.cos(2.0 * crank_angle)
 
 
-class CriticalGapRider(Component):
-    """Judges each gap as it opens and goes when the road is free long enough.
+class GapJudge:
+    """The critical-gap judgement of the synthetic riders: which gap to take, and when to go.
 
     A gap opens at the trial start (the lag) and whenever a vehicle's rear
     leaves a conflict point while no other vehicle occupies one. The rider
     perceives the approaching vehicles (their distance and speed) and takes the
     time until the first of them reaches its conflict point, over all lanes
-    still to cross; if that is at least ``critical_gap`` it goes, pushing the
-    pedals ``reaction_time`` after the gap opened.
+    still to cross; if that is at least ``critical_gap`` [s] it goes
+    ``reaction_time`` [s] after the gap opened. Every gap judged is a
+    ``gap_presented`` event, the gap taken a ``decision``; the rider's ``go``
+    action is scheduled at the first tick at or after the go time, so the start
+    is exact to the base step whatever the rider's period.
     """
+
+    def __init__(self, critical_gap: float, reaction_time: float,
+                 crossings: Sequence[LaneCrossing]) -> None:
+        self._conflict_pos = {c.name: c.conflict_lane_pos for c in crossings}
+        self._critical_ns = seconds_to_ns(critical_gap)
+        self._reaction_ns = seconds_to_ns(reaction_time)
+
+    def start(self, ctx: TrialContext) -> None:
+        self.events = ctx.events
+        self.queue = ctx.queue
+        self.clock = ctx.clock
+        self.go_ns = -1
+        """The accepted go time [ns] (−1 until a gap is taken)."""
+        self._last_frame_ns = -1
+
+    def watch(self, frame: TrafficFrame, tick: int, go: Callable[[int], None]) -> bool:
+        """Judge the gaps that ``frame`` opens; on taking one, schedule ``go`` (called with
+        the tick) at the go time and return True."""
+        if frame.stamp_ns == self._last_frame_ns:
+            return False  # nothing new to judge
+        self._last_frame_ns = frame.stamp_ns
+        openings: list[tuple[str | None, str | None, int]]
+        if frame.stamp_ns == 0:
+            openings = [(None, None, 0)]  # the lag: the road as it is when the trial starts
+        else:
+            openings = sorted(frame.passes, key=lambda item: item[2])
+        if not openings or self._conflict_occupied(frame):
+            return False
+        next_arrival = self._next_arrival_ns(frame)
+        for lane, vehicle, opened_ns in openings:
+            available_ns = next_arrival - opened_ns
+            accepted = available_ns >= self._critical_ns
+            self.events.record("gap_presented", opened_ns,
+                               opening="lag" if vehicle is None else "gap",
+                               lane=lane, after_vehicle=vehicle,
+                               available=None if math.isinf(available_ns) else available_ns / 1e9,
+                               accepted=accepted)
+            if accepted:
+                self.go_ns = opened_ns + self._reaction_ns
+                self.events.record("decision", opened_ns, decision="go",
+                                   go_at=self.go_ns / 1e9)
+                go_tick = max(self.clock.first_tick_at_or_after(self.go_ns), tick + 1)
+                self.queue.schedule(go_tick, go, label="rider pushes off")
+                return True
+        return False
+
+    def _conflict_occupied(self, frame: TrafficFrame) -> bool:
+        conflict = self._conflict_pos
+        return any(pos >= conflict[lane] > pos - length
+                   for _id, _type, lane, _x, _y, _angle, _speed, pos, length, _width
+                   in frame.vehicles)
+
+    def _next_arrival_ns(self, frame: TrafficFrame) -> float:
+        """Earliest perceived arrival of an approaching vehicle [ns]; inf when none is in view."""
+        conflict = self._conflict_pos
+        earliest = math.inf
+        for _id, _type, lane, _x, _y, _angle, speed, pos, _length, _width in frame.vehicles:
+            if pos < conflict[lane] and speed > 0:
+                earliest = min(earliest, frame.stamp_ns + (conflict[lane] - pos) / speed * 1e9)
+        return earliest
+
+
+class CriticalGapRider(Component):
+    """Judges each gap as it opens (:class:`GapJudge`) and, when the road is free long
+    enough, pushes the pedals ``reaction_time`` after the gap opened."""
 
     role = "rider"
     name = "rider"
@@ -77,20 +149,14 @@ class CriticalGapRider(Component):
                            "rider.upright_support")
             self.reads = (*CriticalGapRider.reads, "bike.speed", "bike.lean", "bike.steer",
                           "bike.lean_rate", "bike.steer_rate", "bike.yaw", "bike.offset")
-        self._conflict_pos = {c.name: c.conflict_lane_pos for c in crossings}
-        self._critical_ns = seconds_to_ns(params.critical_gap)
-        self._reaction_ns = seconds_to_ns(params.reaction_time)
+        self.judge = GapJudge(params.critical_gap, params.reaction_time, crossings)
         self._max_cadence = params.max_cadence_rpm * 2 * math.pi / 60  # rad/s
         self._taper = params.cadence_taper_rpm * 2 * math.pi / 60
 
     def start(self, ctx: TrialContext) -> None:
         self.bus = ctx.bus
-        self.events = ctx.events
-        self.queue = ctx.queue
-        self.clock = ctx.clock
+        self.judge.start(ctx)
         self.state: RiderState = "waiting"
-        self.go_ns = -1
-        self._last_frame_ns = -1
         self.rng = ctx.rng
         self.bus["rider.pedal_torque"] = 0.0
         self.bus["rider.front_brake_force"] = 0.0
@@ -100,13 +166,15 @@ class CriticalGapRider(Component):
             self.bus["rider.lean_torque"] = 0.0
             self.bus["rider.upright_support"] = True
 
+    @property
+    def go_ns(self) -> int:
+        """The accepted go time [ns] (−1 until a gap is taken)."""
+        return self.judge.go_ns
+
     def step(self, tick: int) -> None:
         if self.state == "waiting":
-            frame: TrafficFrame = self.bus["traffic.frame"]
-            if frame.stamp_ns == self._last_frame_ns:
-                return  # nothing new to judge
-            self._last_frame_ns = frame.stamp_ns
-            self._judge(frame, tick)
+            if self.judge.watch(self.bus["traffic.frame"], tick, self._push_off):
+                self.state = "reacting"
         elif self.state == "pedalling":
             self.bus["rider.pedal_torque"] = self._torque()
             if self.steering is not None:
@@ -137,44 +205,3 @@ class CriticalGapRider(Component):
         torque = self.params.pedal_torque * min(1.0, max(0.0, headroom))
         ripple = self.params.torque_ripple
         return torque * stroke_factor(ripple, bus["bike.crank_angle"]) if ripple else torque
-
-    def _judge(self, frame: TrafficFrame, tick: int) -> None:
-        openings: list[tuple[str | None, str | None, int]]
-        if frame.stamp_ns == 0:
-            openings = [(None, None, 0)]  # the lag: the road as it is when the trial starts
-        else:
-            openings = sorted(frame.passes, key=lambda item: item[2])
-        if not openings or self._conflict_occupied(frame):
-            return
-        next_arrival = self._next_arrival_ns(frame)
-        for lane, vehicle, opened_ns in openings:
-            available_ns = next_arrival - opened_ns
-            accepted = available_ns >= self._critical_ns
-            self.events.record("gap_presented", opened_ns,
-                               opening="lag" if vehicle is None else "gap",
-                               lane=lane, after_vehicle=vehicle,
-                               available=None if math.isinf(available_ns) else available_ns / 1e9,
-                               accepted=accepted)
-            if accepted:
-                self.state = "reacting"
-                self.go_ns = opened_ns + self._reaction_ns
-                self.events.record("decision", opened_ns, decision="go",
-                                   go_at=self.go_ns / 1e9)
-                go_tick = max(self.clock.first_tick_at_or_after(self.go_ns), tick + 1)
-                self.queue.schedule(go_tick, self._push_off, label="rider pushes off")
-                return
-
-    def _conflict_occupied(self, frame: TrafficFrame) -> bool:
-        conflict = self._conflict_pos
-        return any(pos >= conflict[lane] > pos - length
-                   for _id, _type, lane, _x, _y, _angle, _speed, pos, length, _width
-                   in frame.vehicles)
-
-    def _next_arrival_ns(self, frame: TrafficFrame) -> float:
-        """Earliest perceived arrival of an approaching vehicle [ns]; inf when none is in view."""
-        conflict = self._conflict_pos
-        earliest = math.inf
-        for _id, _type, lane, _x, _y, _angle, speed, pos, _length, _width in frame.vehicles:
-            if pos < conflict[lane] and speed > 0:
-                earliest = min(earliest, frame.stamp_ns + (conflict[lane] - pos) / speed * 1e9)
-        return earliest

@@ -14,12 +14,16 @@ import numpy as np
 import orjson
 
 import bikesim
+from bikesim.errors import BikesimError
+from bikesim.protocol.experiment import MotorcycleRiderSettings, RiderSettings
 from bikesim.protocol.load import LoadedExperiment, TrialPlan
 from bikesim.record.mcap import TrialWriter
 from bikesim.record.recorder import SceneSetup, TrialRecorder
 from bikesim.riders.critical_gap import CriticalGapParams, CriticalGapRider
+from bikesim.riders.motorcycle_controls import LaunchCruise, PathSteering, StraightPath
+from bikesim.riders.motorcycle_rider import CriticalGapMotorcyclist, MotorcyclistParams
 from bikesim.sim.clock import seconds_to_ns
-from bikesim.sim.component import TrialContext
+from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.detection import CrossingDetector
 from bikesim.sim.events import EventLog, EventQueue
 from bikesim.sim.master import Master
@@ -32,6 +36,7 @@ from bikesim.traffic.streams import PlannedVehicle, plan_stream
 from bikesim.traffic.sumo import SumoSimulation, sumo_version
 from bikesim.vehicles.bicycle import BicycleLongitudinal, WhippleBicycle
 from bikesim.vehicles.lateral import WhippleLateral
+from bikesim.vehicles.motorcycle_vehicle import MotorcycleVehicle
 
 
 @dataclass(frozen=True)
@@ -61,12 +66,52 @@ def planned_vehicles(loaded: LoadedExperiment, plan: TrialPlan) -> list[PlannedV
 def _bicycle(loaded: LoadedExperiment) -> BicycleLongitudinal:
     """The straight-line bicycle, or the leaning one when the experiment asks for it."""
     settings = loaded.experiment.bicycle
+    if settings is None or loaded.bicycle is None:
+        raise BikesimError("the experiment has no bicycle")
     dt = loaded.clock.dt
     if loaded.lateral is None or settings.lateral is None:
         return BicycleLongitudinal(loaded.bicycle, loaded.scenario.path, dt, settings.integrator)
     return WhippleBicycle(loaded.bicycle, loaded.scenario.path, dt, WhippleLateral(loaded.lateral),
                           length=settings.length, steer_input=settings.lateral.steer_input,
                           integrator=settings.integrator)
+
+
+@dataclass(frozen=True)
+class _Ridden:
+    """The synthetic rider and the vehicle it rides, with the vehicle's footprint [m]."""
+
+    rider: Component
+    vehicle: Component
+    length: float
+    width: float
+
+
+def _rider_and_vehicle(loaded: LoadedExperiment) -> _Ridden:
+    """The experiment's rider on its bicycle or motorcycle (the load checked that they match)."""
+    rider = loaded.experiment.rider
+    crossings = loaded.scenario.crossings
+    motorcycle, schedule = loaded.motorcycle, loaded.lean_schedule
+    if isinstance(rider, MotorcycleRiderSettings):
+        if motorcycle is None or schedule is None:
+            raise BikesimError("a motorcycle rider needs the experiment's motorcycle")
+        vehicle = MotorcycleVehicle(motorcycle.longitudinal, motorcycle.lateral, loaded.scenario.path,
+                                    loaded.clock.dt, length=motorcycle.length,
+                                    large_lean=motorcycle.large_lean)
+        # The rider steers in the motorcycle's path frame, whose x axis is the crossing path.
+        motorcyclist = CriticalGapMotorcyclist(
+            MotorcyclistParams(rider.critical_gap, rider.reaction_time, rider.cruise_speed,
+                               rider.steer_noise),
+            crossings, rider.period, cruise=LaunchCruise(motorcycle.longitudinal),
+            steering=PathSteering(schedule, StraightPath(), front_reach=vehicle.front_reach))
+        return _Ridden(motorcyclist, vehicle, motorcycle.length, motorcycle.width)
+    settings = loaded.experiment.bicycle
+    if not isinstance(rider, RiderSettings) or settings is None:
+        raise BikesimError("a pedalling rider needs the experiment's bicycle")
+    cyclist = CriticalGapRider(
+        CriticalGapParams(rider.critical_gap, rider.reaction_time, rider.pedal_torque,
+                          rider.max_cadence_rpm, torque_ripple=rider.torque_ripple),
+        crossings, rider.period, steering=loaded.steering, balance_noise=rider.balance_noise)
+    return _Ridden(cyclist, _bicycle(loaded), settings.length, settings.width)
 
 
 def _vehicle_overhang(loaded: LoadedExperiment, vehicles: list[PlannedVehicle]) -> float:
@@ -110,7 +155,6 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
     step_ns = seconds_to_ns(experiment.traffic.step_length)
     vehicles = planned_vehicles(loaded, plan)
     started = datetime.now(UTC).isoformat()
-    rider = experiment.rider
     network = scenario.net_file.read_bytes()
     network_sha256 = hashlib.sha256(network).hexdigest()
     trial_metadata = {
@@ -137,29 +181,22 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         _attach_network(writer, out_file, network, network_sha256)
         writer.checkpoint()
         traffic_settings = experiment.traffic
-        ego = (None if traffic_settings.ego == "off" else
-               Ego(traffic_settings.ego, experiment.bicycle.length, experiment.bicycle.width))
+        ridden = _rider_and_vehicle(loaded)
+        length, width = ridden.length, ridden.width
+        ego = None if traffic_settings.ego == "off" else Ego(traffic_settings.ego, length, width)
         with SumoSimulation(scenario.net_file, step_ns, seed=int(rng.integers(0, 2**31 - 1)),
                             with_ego=ego is not None) as simulation:
             traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego)
-            synthetic = CriticalGapRider(
-                CriticalGapParams(rider.critical_gap, rider.reaction_time, rider.pedal_torque,
-                                  rider.max_cadence_rpm, torque_ripple=rider.torque_ripple),
-                scenario.crossings, rider.period, steering=loaded.steering,
-                balance_noise=rider.balance_noise)
-            bicycle = _bicycle(loaded)
             recorder = TrialRecorder(
                 writer, 1.0 / experiment.output.log_rate_hz,
-                bike_fields=tuple(n.removeprefix("bike.") for n in bicycle.writes),
-                rider_fields=tuple(n.removeprefix("rider.") for n in synthetic.writes),
-                scene=SceneSetup(tuple(read_lanes(scenario.net_file).values()),
-                                 experiment.bicycle.length, experiment.bicycle.width))
+                bike_fields=tuple(n.removeprefix("bike.") for n in ridden.vehicle.writes),
+                rider_fields=tuple(n.removeprefix("rider.") for n in ridden.rider.writes),
+                scene=SceneSetup(tuple(read_lanes(scenario.net_file).values()), length, width))
             components = [
-                synthetic,
-                bicycle,
+                ridden.rider,
+                ridden.vehicle,
                 traffic,
-                CrossingDetector(scenario.crossings, experiment.bicycle.length,
-                                 experiment.bicycle.width, clock.dt,
+                CrossingDetector(scenario.crossings, length, width, clock.dt,
                                  vehicle_overhang=_vehicle_overhang(loaded, vehicles),
                                  end_on_collision=traffic_settings.on_collision == "end_trial"),
                 recorder,
