@@ -7,8 +7,10 @@ the same vehicles for the same number of SUMO steps. The two alternate so that
 machine noise hits both alike; medians are reported. Two more runs alternate
 with them: the traffic component alone (gap-controlled traffic reading, deriving
 and detecting, no bicycle) for the same SUMO steps, ``traffic_only_vs_bare_sumo``;
-and the full trial without the rider's bicycle in SUMO (``traffic.ego: off``),
-``overhead_vs_bare_sumo_ego_off``. Prints JSON.
+bare stepping that also receives every vehicle's lane position
+(``bare_sumo_reading_positions_vs_bare_sumo``, the floor for any component that
+measures the traffic); and the full trial without the rider's bicycle in SUMO
+(``traffic.ego: off``), ``overhead_vs_bare_sumo_ego_off``. Prints JSON.
 
     python bench/cosim_overhead.py [--repeats N] [--experiment FILE]
 """
@@ -62,6 +64,27 @@ def bare_sumo(loaded: LoadedExperiment, steps: int) -> float:
     return time.perf_counter() - started
 
 
+def bare_sumo_reading(loaded: LoadedExperiment, steps: int) -> float:
+    """As :func:`bare_sumo`, but also receiving every vehicle's lane position each step
+    through the same subscriptions the traffic component uses: the least any
+    co-simulation that measures the traffic must do."""
+    plan = loaded.trials[0]
+    step_ns = seconds_to_ns(loaded.experiment.traffic.step_length)
+    vehicles = planned_vehicles(loaded, plan)
+    departures: dict[int, list[str]] = {}
+    for vehicle in vehicles:
+        departures.setdefault(vehicle.depart_step, []).append(vehicle.vehicle_id)
+    started = time.perf_counter()
+    with SumoSimulation(loaded.scenario.net_file, step_ns, seed=0) as simulation:
+        load_stream(simulation, loaded.scenario.crossings, vehicles)
+        for step in range(steps):
+            simulation.step()
+            for vehicle_id in departures.pop(step, ()):
+                simulation.subscribe(vehicle_id)
+            simulation.subscription_results()
+    return time.perf_counter() - started
+
+
 def traffic_only(loaded: LoadedExperiment, steps: int) -> float:
     """Wall seconds to run the traffic component alone for ``steps`` SUMO steps, in a
     master whose base step is the SUMO step (so no idle bicycle ticks are counted)."""
@@ -90,6 +113,7 @@ def main() -> None:
     full: list[float] = []
     bare: list[float] = []
     traffic: list[float] = []
+    reading: list[float] = []
     full_no_ego: list[float] = []
     with tempfile.TemporaryDirectory() as folder:
         full_trial(loaded, Path(folder) / "warmup.mcap")
@@ -98,6 +122,7 @@ def main() -> None:
             full.append(wall)
             bare.append(bare_sumo(loaded, steps))
             traffic.append(traffic_only(loaded, steps))
+            reading.append(bare_sumo_reading(loaded, steps))
             full_no_ego.append(full_trial(no_ego, Path(folder) / f"no-ego-{repeat}.mcap")[0])
     ratios = [f / b for f, b in zip(full, bare, strict=True)]
 
@@ -108,6 +133,7 @@ def main() -> None:
         "overhead_vs_bare_sumo": round(statistics.median(ratios), 3),
         "overhead_vs_bare_sumo_ego_off": median_ratio(full_no_ego),
         "traffic_only_vs_bare_sumo": median_ratio(traffic),
+        "bare_sumo_reading_positions_vs_bare_sumo": median_ratio(reading),
         "realtime_factor": round(duration / statistics.median(full), 1),
         "full_trial_s_median": round(statistics.median(full), 4),
         "bare_sumo_s_median": round(statistics.median(bare), 4),

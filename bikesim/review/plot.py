@@ -86,11 +86,14 @@ def check_plot_path(path: Path) -> None:
 
 
 def bike_length(view: TrialView) -> float:
-    """The bicycle's footprint length [m], from the resolved experiment in the file."""
-    bicycle = view.experiment.get("bicycle")
-    length = bicycle.get("length") if isinstance(bicycle, dict) else None
+    """The vehicle's footprint length [m] (bicycle or motorcycle), from the resolved
+    experiment in the file."""
+    experiment = view.experiment
+    vehicle = experiment.get("motorcycle") or experiment.get("bicycle")
+    length = vehicle.get("length") if isinstance(vehicle, dict) else None
     if not isinstance(length, int | float) or not length > 0:
-        raise TrialFileError("its resolved experiment gives no bicycle length", file=view.path)
+        raise TrialFileError("its resolved experiment gives no bicycle or motorcycle length",
+                             file=view.path)
     return float(length)
 
 
@@ -303,9 +306,17 @@ def trial_figure(view: TrialView) -> Figure:
     speed, torque = lower[0], lower[1]
     speed.plot(t, bike["speed"].to_numpy(), color="black", linewidth=1.0, gid="speed")
     speed.set_ylabel("speed [m/s]")
-    torque.plot(rider["t"].to_numpy(), rider["pedal_torque"].to_numpy(), color="tab:green",
-                linewidth=1.0, gid="pedal_torque")
-    torque.set_ylabel("pedal torque [N·m]")
+    if "pedal_torque" in rider:
+        torque.plot(rider["t"].to_numpy(), rider["pedal_torque"].to_numpy(), color="tab:green",
+                    linewidth=1.0, gid="pedal_torque")
+        torque.set_ylabel("pedal torque [N·m]")
+    else:  # a motorcyclist's hand: throttle and brakes, 0 to 1
+        for column, colour in (("throttle", "tab:green"), ("front_brake", "tab:red"),
+                               ("rear_brake", "tab:orange")):
+            torque.plot(rider["t"].to_numpy(), rider[column].to_numpy(), color=colour,
+                        linewidth=1.0, gid=column, label=column.replace("_", " "))
+        torque.set_ylabel("lever [0–1]")
+        torque.legend(loc="upper left", fontsize="small")
     rest = lower[2:]
     if steer_torque is not None:
         column, table = steer_torque

@@ -190,3 +190,27 @@ def test_a_plot_file_with_an_unknown_suffix_is_refused_before_reading(
     assert done.stderr.strip().splitlines() == [
         f"bikesim: error: {tmp_path / 'trial.gif'}: --plot: must end in .png, .pdf, .svg"]
     assert done.stdout == ""
+
+
+def test_a_motorcycle_trial_plots_its_footprint_and_its_levers(tmp_path: Path) -> None:
+    from bikesim.protocol.load import load_experiment
+    from bikesim.sim.trial import run_trial
+    from bikesim.vehicles.motorcycle import LATERAL_PRESETS
+    from bikesim.vehicles.motorcycle_vehicle import footprint_length
+    from tests.conftest import ROOT
+
+    loaded = load_experiment(ROOT / "experiments" / "demo-motorcycle.yaml")
+    path = tmp_path / "demo-motorcycle" / "P01" / "trial-001.mcap"
+    assert run_trial(loaded, loaded.trials[0], "P01", path).error is None
+    view = open_trial(path)
+    figure = trial_figure(view)
+    try:
+        space, _speed, levers = figure.axes[:3]
+        rider = view.table("/rider/input")
+        np.testing.assert_array_equal(line(levers, "throttle").get_ydata(), rider["throttle"])
+        # The rear of the motorcycle's footprint, not of a 1.75 m bicycle, trails the front.
+        front, rear = line(space, "front").get_ydata(), line(space, "rear").get_ydata()
+        length = footprint_length(LATERAL_PRESETS["Sharp1971"])
+        assert np.allclose(np.asarray(front) - np.asarray(rear), length, atol=1e-9)
+    finally:
+        plt.close(figure)
