@@ -30,12 +30,17 @@ class TrafficSettings(StrictModel):
     brakes for a bicycle in its lane, and its achieved gaps differ from the design).
     on_collision: ``end_trial`` (the outcome is ``collision``) or ``log`` (every
     collision is an event and the trial goes on).
+    witness: SUMO as a witness (costs about half again a trial's time): induction
+    loops at the conflict points whose times go beside bikesim's arrivals and passes,
+    and, with the ego in SUMO, SUMO's own collision detection with lateral positions
+    (its sublane model) beside bikesim's geometric one.
     """
 
     scenario: str = Field(min_length=1)
     step_length: float = Field(0.01, gt=0, le=1.0)
     ego: Literal["off", "non_yielding", "yielding"] = "non_yielding"
     on_collision: Literal["end_trial", "log"] = "end_trial"
+    witness: bool = False
 
 
 WhipplePresetName = Literal["Meijaard2007", "Meijaard2007Scaled20in", "Meijaard2007Scaled24in",
@@ -350,10 +355,14 @@ class TrialSettings(StrictModel):
 
 class OutputSettings(StrictModel):
     """folder: where ``<experiment>/<participant>/trial-NNN.mcap`` go (relative to the
-    current folder); log_rate_hz: sampling rate of the state channels [Hz]."""
+    current folder); log_rate_hz: sampling rate of the state channels [Hz];
+    scene_rate_hz: rate of the vehicles in the 3-D replay (``/scene``) [Hz], which a
+    person watches (25 Hz is video rate) and which costs more per sample than the
+    state channels; log_rate_hz must be an integer multiple of it."""
 
     folder: str = Field("runs", min_length=1)
     log_rate_hz: float = Field(100.0, gt=0, le=1000)
+    scene_rate_hz: float = Field(25.0, gt=0, le=1000)
 
 
 class Experiment(StrictModel):
