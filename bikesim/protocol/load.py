@@ -288,6 +288,11 @@ def _check_timing(document: YamlDocument, experiment: Experiment) -> Clock:
         raise document.error(f"the logging period must be an integer multiple of the timestep "
                              f"{experiment.timestep:g} s", ("output", "log_rate_hz"),
                              value=experiment.output.log_rate_hz)
+    samples_per_scene = experiment.output.log_rate_hz / experiment.output.scene_rate_hz
+    if samples_per_scene < 1 - 1e-9 or abs(samples_per_scene - round(samples_per_scene)) > 1e-9:
+        raise document.error(f"the logging rate {experiment.output.log_rate_hz:g} Hz must be an "
+                             f"integer multiple of it", ("output", "scene_rate_hz"),
+                             value=experiment.output.scene_rate_hz)
     return clock
 
 

@@ -34,12 +34,14 @@ def _tuple_getter(keys: tuple[str, ...]) -> Callable[[SignalBus], tuple[Any, ...
 
 @dataclass(frozen=True, slots=True)
 class SceneSetup:
-    """What the 3-D replay draws besides the bus: every lane of the network, and the
-    bicycle's footprint (length, width [m])."""
+    """What the 3-D replay draws besides the bus: every lane of the network, the
+    bicycle's footprint (length, width [m]), and every how many log samples the
+    vehicles are drawn (``/scene``; the bicycle's ``/tf`` is at every sample)."""
 
     lanes: tuple[LaneShape, ...]
     bike_length: float
     bike_width: float
+    samples_per_scene: int = 1
 
 
 class TrialRecorder(Component):
@@ -88,8 +90,10 @@ class TrialRecorder(Component):
                 foxglove_scene.STATIC_SCENE_TOPIC))
             writer.write(static, 0, foxglove_scene.road_scene(scene.lanes))
             writer.write(static, 0, foxglove_scene.bike_scene(scene.bike_length, scene.bike_width))
-            # A vehicle SUMO no longer reports vanishes from the replay within a sample.
-            self._vehicle_lifetime = 2.5 * self.period_s
+            # A vehicle SUMO no longer reports vanishes from the replay within a scene update.
+            self._vehicle_lifetime = 2.5 * self.period_s * scene.samples_per_scene
+            self._samples_to_scene = 0
+            self._samples_per_scene = scene.samples_per_scene
             self._pose_of = _tuple_getter(("bike.x", "bike.y", "bike.heading",
                                            *(("bike.lean",) if "lean" in self.bike_fields else ())))
             self._pose: tuple[float, ...] = ()
@@ -150,6 +154,10 @@ class TrialRecorder(Component):
             self._tf_bytes = writer.encode(foxglove_scene.bike_transforms(
                 stamp, x, y, heading, lean[0] if lean else 0.0, self._bike_length))
             writer.write_encoded(self.tf_channel, stamp, self._tf_bytes)
+        if self._samples_to_scene:
+            self._samples_to_scene -= 1
+            return
+        self._samples_to_scene = self._samples_per_scene - 1
         writer.write(self.scene_channel, stamp, foxglove_scene.vehicle_scene(
             frame.stamp_ns, frame.vehicles, self._vehicle_lifetime))
 

@@ -191,7 +191,9 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 writer, 1.0 / experiment.output.log_rate_hz,
                 bike_fields=tuple(n.removeprefix("bike.") for n in ridden.vehicle.writes),
                 rider_fields=tuple(n.removeprefix("rider.") for n in ridden.rider.writes),
-                scene=SceneSetup(tuple(read_lanes(scenario.net_file).values()), length, width))
+                scene=SceneSetup(tuple(read_lanes(scenario.net_file).values()), length, width,
+                                 round(experiment.output.log_rate_hz
+                                       / experiment.output.scene_rate_hz)))
             components = [
                 ridden.rider,
                 ridden.vehicle,

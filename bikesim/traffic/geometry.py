@@ -164,38 +164,32 @@ def sumo_angle_to_heading(angle_deg: float) -> float:
     return math.radians(90.0 - angle_deg)
 
 
-def footprint_corners(f: Footprint) -> tuple[tuple[float, float], ...]:
-    """The four corners of an oriented rectangle, counter-clockwise."""
-    x, y, heading, length, width = f
-    c, s = math.cos(heading), math.sin(heading)
-    hl, hw = 0.5 * length, 0.5 * width
-    return tuple((x + i * hl * c - j * hw * s, y + i * hl * s + j * hw * c)
-                 for i, j in ((1, 1), (-1, 1), (-1, -1), (1, -1)))
-
-
-def _point_segment_distance(px: float, py: float, ax: float, ay: float, bx: float, by: float,
-                            ) -> float:
-    dx, dy = bx - ax, by - ay
-    t = ((px - ax) * dx + (py - ay) * dy) / (dx * dx + dy * dy)
-    t = min(1.0, max(0.0, t))
-    return math.hypot(px - ax - t * dx, py - ay - t * dy)
+def _corner_distances(a: Footprint, b: Footprint) -> float:
+    """The smallest distance from a corner of ``a`` to rectangle ``b`` [m]: in ``b``'s own
+    frame a point's distance to it is the length of its excess over the half sizes."""
+    ax, ay, ah, al, aw = a
+    bx, by, bh, bl, bw = b
+    ca, sa, cb, sb = math.cos(ah), math.sin(ah), math.cos(bh), math.sin(bh)
+    hl, hw, half_l, half_w = 0.5 * al, 0.5 * aw, 0.5 * bl, 0.5 * bw
+    best = math.inf
+    for i, j in ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)):
+        dx = ax + i * hl * ca - j * hw * sa - bx
+        dy = ay + i * hl * sa + j * hw * ca - by
+        along = abs(dx * cb + dy * sb) - half_l
+        across = abs(-dx * sb + dy * cb) - half_w
+        best = min(best, math.hypot(max(along, 0.0), max(across, 0.0)))
+    return best
 
 
 def footprint_distance(a: Footprint, b: Footprint) -> float:
     """Shortest distance between two oriented rectangles [m]; 0 when they overlap.
 
-    Two disjoint convex polygons are closest at a corner of one and an edge of the other.
+    Two disjoint convex polygons are closest at a corner of one of them, so the
+    distance is the smaller of the corners of each to the other rectangle.
     """
     if footprints_overlap(a, b):
         return 0.0
-    corners_a, corners_b = footprint_corners(a), footprint_corners(b)
-    best = math.inf
-    for points, polygon in ((corners_a, corners_b), (corners_b, corners_a)):
-        for px, py in points:
-            for k in range(4):
-                (ax, ay), (bx, by) = polygon[k], polygon[(k + 1) % 4]
-                best = min(best, _point_segment_distance(px, py, ax, ay, bx, by))
-    return best
+    return min(_corner_distances(a, b), _corner_distances(b, a))
 
 
 def time_to_overlap(a: Footprint, a_velocity: tuple[float, float], b: Footprint,

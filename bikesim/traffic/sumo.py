@@ -38,6 +38,9 @@ the bicycle waits that far back, not touching it, and so cannot start into its r
 # lane is nearest (the hinted one when it fits), whatever its route.
 _MOVE_ANYWHERE = 2
 
+SUBLANE_RESOLUTION = "10"
+"""m; SUMO's sublane width while the ego is in it (see :meth:`SumoSimulation.command`)."""
+
 EGO_ID = "bikesim.ego"
 """The SUMO id of the rider's bicycle."""
 
@@ -84,8 +87,11 @@ class SumoSimulation:
             # Without SUMO's sublane model a vehicle fills its lane's width: a car
             # passing behind a bicycle whose rear is still in the lane's outer
             # strip would be a collision to SUMO. With it SUMO keeps the lateral
-            # positions moveToXY gives and sees what the footprints see.
-            *(("--lateral-resolution", "0.1") if self.with_ego else ()),
+            # positions moveToXY gives and sees what the footprints see. Lateral
+            # positions stay continuous whatever the resolution, which only sets
+            # the lane-changing model's grid; one sublane per lane (a resolution
+            # wider than any lane) costs least, and nobody changes lanes here.
+            *(("--lateral-resolution", SUBLANE_RESOLUTION) if self.with_ego else ()),
             # The speed is derived from the distance moved per step, which
             # holds for the Euler position update only.
             "--step-method.ballistic", "false",

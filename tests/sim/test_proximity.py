@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 from bikesim.sim.proximity import ProximityMeter
 from bikesim.traffic.geometry import (
     Footprint,
-    footprint_corners,
     footprint_distance,
     footprints_overlap,
     sumo_angle_to_heading,
@@ -35,6 +34,15 @@ def test_a_diamond_is_closest_at_its_tip() -> None:
     a: Footprint = (0.0, 0.0, 0.0, 2.0, 2.0)
     b: Footprint = (3.0, 0.0, math.pi / 4, 1.0, 1.0)
     assert footprint_distance(a, b) == pytest.approx(2.0 - math.sqrt(0.5), abs=1e-12)
+
+
+def footprint_corners(f: Footprint) -> tuple[tuple[float, float], ...]:
+    """The four corners of an oriented rectangle, counter-clockwise."""
+    x, y, heading, length, width = f
+    c, s = math.cos(heading), math.sin(heading)
+    hl, hw = 0.5 * length, 0.5 * width
+    return tuple((x + i * hl * c - j * hw * s, y + i * hl * s + j * hw * c)
+                 for i, j in ((1, 1), (-1, 1), (-1, -1), (1, -1)))
 
 
 def _boundary(f: Footprint, per_edge: int = 400) -> list[tuple[float, float]]:
