@@ -28,6 +28,28 @@ def _by_index(events: Sequence[Mapping[str, Any]], kind: str, lane: str,
     return times
 
 
+def _loop_agreement(events: Sequence[Mapping[str, Any]], lane: str) -> dict[str, Any] | None:
+    """How SUMO's induction loop at the lane's conflict point agrees with bikesim: the
+    vehicles both saw and the largest difference [s] between the loop's front-enters and
+    rear-leaves times and bikesim's arrivals and passes; None without a loop."""
+    arrive = {e["vehicle"]: e["t"] for e in events if e["kind"] == "vehicle_arrive" and e["lane"] == lane}
+    passes = {e["vehicle"]: e["t"] for e in events if e["kind"] == "vehicle_pass" and e["lane"] == lane}
+    differences = []
+    seen = 0
+    for event in events:
+        if event["kind"] != "loop_passage" or event["lane"] != lane:
+            continue
+        seen += 1
+        vehicle = event["vehicle"]
+        if vehicle in arrive:
+            differences.append(abs(event["enter"] - arrive[vehicle]))
+        if vehicle in passes and event["leave"] is not None:
+            differences.append(abs(event["leave"] - passes[vehicle]))
+    if not seen:
+        return None
+    return {"passages": seen, "max_difference": max(differences, default=None)}
+
+
 def _difference(a: float | None, b: float | None) -> float | None:
     return None if a is None or b is None else a - b
 
@@ -63,6 +85,7 @@ def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[Stre
         passes = _by_index(events, "vehicle_pass", design.lane, count)
         leads = passes if design.gap_definition == "rear_to_front" else arrivals
         gaps = [_difference(arrivals[i + 1], leads[i]) for i in range(len(design.gaps))]
+        loops = _loop_agreement(events, design.lane)
         entry_event = _first(events, "lane_entry", lane=design.lane)
         closest = _first(events, "closest_approach", lane=design.lane) or {}
         exit_event = _first(events, "lane_exit", lane=design.lane)
@@ -89,6 +112,7 @@ def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[Stre
             "arrivals": {"designed": design.arrivals(), "achieved": arrivals},
             "max_timing_error": max(errors) if errors else None,
             "entry": entry, "exit": exit_, "accepted": accepted, "time_to_spare": spare,
+            "induction_loop": loops,
             **{f"min_{name}": None if closest.get(f"min_{name}") is None else {
                 "value": closest[f"min_{name}"], "t": closest[f"min_{name}_t"],
                 "vehicle": closest[f"min_{name}_vehicle"]} for name in ("distance", "ttc")},

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import os
+import tempfile
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -33,7 +35,8 @@ from bikesim.sim.signals import SignalBus
 from bikesim.traffic.component import Ego, GapControlledTraffic
 from bikesim.traffic.network import read_lanes
 from bikesim.traffic.streams import PlannedVehicle, plan_stream
-from bikesim.traffic.sumo import SumoSimulation, sumo_version
+from bikesim.traffic.sumo import EGO_ID, SumoSimulation, sumo_version
+from bikesim.traffic.witness import read_witness, witness_options
 from bikesim.vehicles.bicycle import BicycleLongitudinal, WhippleBicycle
 from bikesim.vehicles.lateral import WhippleLateral
 from bikesim.vehicles.motorcycle_vehicle import MotorcycleVehicle
@@ -172,7 +175,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         "sumo_version": sumo_version(),
         "wall_clock_start": started,
     }
-    with TrialWriter(out_file) as writer:
+    with contextlib.ExitStack() as stack, TrialWriter(out_file) as writer:
         # What a colleague needs to re-run the trial goes first, so that even a file
         # cut short by a crash carries it (see `bikesim recover`).
         writer.add_metadata("trial_start", trial_metadata)
@@ -184,8 +187,13 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         ridden = _rider_and_vehicle(loaded)
         length, width = ridden.length, ridden.width
         ego = None if traffic_settings.ego == "off" else Ego(traffic_settings.ego, length, width)
+        witness = (Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="bikesim-loops-")))
+                   if traffic_settings.witness else None)
         with SumoSimulation(scenario.net_file, step_ns, seed=int(rng.integers(0, 2**31 - 1)),
-                            with_ego=ego is not None) as simulation:
+                            extra_options=() if witness is None else witness_options(
+                                scenario.crossings, witness),
+                            report_collisions=witness is not None and ego is not None,
+                            ) as simulation:
             traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego)
             recorder = TrialRecorder(
                 writer, 1.0 / experiment.output.log_rate_hz,
@@ -209,6 +217,16 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 "timeout", clock.stamp_ns(tick), f"no crossing within {plan.timeout:g} s"),
                 label="timeout")
             result = master.run(max_ticks=timeout_tick + 1, pace=pace)
+        if witness is not None and result.error is None:
+            # SUMO has closed and written its loops' output: their passages go to the
+            # file beside bikesim's arrivals and passes.
+            for passage in read_witness(witness):
+                if passage.vehicle == EGO_ID:
+                    continue  # the bicycle itself, placed on the loop as it crossed the lane
+                event = events.record("loop_passage", seconds_to_ns(passage.enter),
+                                      lane=passage.lane, vehicle=passage.vehicle,
+                                      enter=passage.enter, leave=passage.leave)
+                writer.write(recorder.events_channel, event.stamp_ns, event.as_message())
         phases = ctx.phases
         end_ns = phases.end_stamp_ns if phases.end_stamp_ns is not None else clock.stamp_ns(
             result.end_tick)

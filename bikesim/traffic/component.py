@@ -121,8 +121,9 @@ class GapControlledTraffic(Component):
     each SUMO step it is placed at the bicycle's pose, on the lane under its
     centre, as a box as long as the footprint's extent along that lane (its
     width, crossing at right angles) and as wide as its extent across it.
-    SUMO then reports the collisions it sees, recorded as ``sumo_collision``
-    events beside bikesim's own geometric ones.
+    When the simulation reports collisions (the experiment's ``traffic.witness``),
+    SUMO's own, recorded as ``sumo_collision`` events, go beside bikesim's
+    geometric ones.
     """
 
     role = "traffic"
@@ -136,8 +137,6 @@ class GapControlledTraffic(Component):
         self.ego = ego
         if ego is not None:
             self.reads = ("bike.s", "bike.x", "bike.y", "bike.heading")
-            if not simulation.with_ego:
-                raise SumoError("the simulation was not started for an ego (with_ego=True)")
         self.crossing_order = tuple(crossings)
         self.crossings = {c.name: c for c in crossings}
         self.plan = {vehicle.vehicle_id: vehicle for vehicle in plan}
@@ -174,7 +173,7 @@ class GapControlledTraffic(Component):
         if self.ego is not None:
             self._place_ego()
         self._advance(expected_ns=(tick + 1) * self._dt_ns)
-        if self._ego_on_road:
+        if self._ego_on_road and self.simulation.report_collisions:
             self._record_sumo_collisions()
 
     def _start_ego(self, ego: Ego) -> None:

@@ -56,16 +56,16 @@ class SumoSimulation:
     """One SUMO run on ``net_file`` with step length ``step_ns`` [ns]."""
 
     def __init__(self, net_file: Path, step_ns: int, seed: int,
-                 extra_options: Sequence[str] = (), *, with_ego: bool = False) -> None:
-        """``with_ego``: the rider's bicycle will be placed in SUMO (:meth:`place_ego`), so
-        SUMO models lateral positions and reports collisions (:meth:`collisions`)."""
+                 extra_options: Sequence[str] = (), *, report_collisions: bool = False) -> None:
+        """``report_collisions``: SUMO detects collisions (:meth:`collisions`), with the
+        lateral positions of its sublane model, which makes every step dearer."""
         if step_ns % 1_000_000:
             raise SumoError("SUMO's step length must be a whole number of milliseconds")
         self.net_file = net_file
         self.step_ns = step_ns
         self.seed = seed
         self.extra_options = tuple(extra_options)
-        self.with_ego = with_ego
+        self.report_collisions = report_collisions
         self._ego: set[str] = set()
 
     def command(self) -> list[str]:
@@ -81,7 +81,7 @@ class SumoSimulation:
             # Collisions are detected geometrically by bikesim; SUMO must not
             # teleport or remove vehicles, which would break designed gaps. "warn"
             # detects and reports them only; "none" does not even look (cheaper).
-            "--collision.action", "warn" if self.with_ego else "none",
+            "--collision.action", "warn" if self.report_collisions else "none",
             # Only bodies touching are a collision, not a car closer than its minGap.
             "--collision.mingap-factor", "0",
             # Without SUMO's sublane model a vehicle fills its lane's width: a car
@@ -91,7 +91,7 @@ class SumoSimulation:
             # positions stay continuous whatever the resolution, which only sets
             # the lane-changing model's grid; one sublane per lane (a resolution
             # wider than any lane) costs least, and nobody changes lanes here.
-            *(("--lateral-resolution", SUBLANE_RESOLUTION) if self.with_ego else ()),
+            *(("--lateral-resolution", SUBLANE_RESOLUTION) if self.report_collisions else ()),
             # The speed is derived from the distance moved per step, which
             # holds for the Euler position update only.
             "--step-method.ballistic", "false",
@@ -191,7 +191,7 @@ class SumoSimulation:
 
     def collisions(self) -> list[tuple[str, str, str, float]]:
         """(collider, victim, lane, position on the lane [m]) of the collisions SUMO
-        detected in the last step (needs ``with_ego``)."""
+        detected in the last step (needs ``report_collisions``)."""
         return [(c.collider, c.victim, c.lane, float(c.pos))
                 for c in libsumo.simulation.getCollisions()]
 

@@ -83,7 +83,7 @@ def run(ego: Ego | None, bicycle: StandingBicycle, designs: list[StreamDesign], 
     ctx = TrialContext(Clock(), SignalBus(), EventQueue(), events,
                        PhaseMachine(events, len(scenario.crossings)), np.random.default_rng(0))
     with SumoSimulation(scenario.net_file, STEP_NS, seed=1,
-                        with_ego=ego is not None) as simulation:
+                        report_collisions=ego is not None) as simulation:
         components = [bicycle, GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego),
                       CrossingDetector(scenario.crossings, LENGTH, WIDTH, 0.001, end_on_collision=False)]
         result = Master(ctx, components).run(max_ticks=round(seconds * 1000))
@@ -161,6 +161,7 @@ def test_yielding_traffic_brakes_for_a_bicycle_standing_in_its_lane(street: Scen
 
 
 def _trial_file(tmp_path: Path, traffic: str, rider: str, near: str) -> Path:
+    tmp_path.mkdir(parents=True, exist_ok=True)
     path = tmp_path / "ego.yaml"
     path.write_text(f"""
 name: ego
@@ -178,7 +179,7 @@ trials:
 
 
 def test_a_rider_hit_in_a_trial_is_one_collision_by_bikesim_and_by_sumo(tmp_path: Path) -> None:
-    path = _trial_file(tmp_path, "ego: non_yielding, on_collision: log",
+    path = _trial_file(tmp_path, "ego: non_yielding, on_collision: log, witness: true",
                        "{critical_gap: 0.5, reaction_time: 0.0, pedal_torque: 24.0}",
                        "{lag: 2.5, gaps: [3.0], speed: 8.0}")
     loaded = load_experiment(path)
@@ -203,3 +204,25 @@ def test_a_rider_who_crosses_in_time_collides_with_nothing(tmp_path: Path, ego: 
     errors = [lane["max_timing_error"] for lane in summary["lanes"]]
     assert all(error is not None and error < 1e-6 for error in errors) or ego == "yielding"
     assert math.isfinite(summary["crossing_time"])
+
+
+def test_a_witnessed_trial_has_sumos_loop_times_beside_every_arrival_and_pass(tmp_path: Path) -> None:
+    path = _trial_file(tmp_path, "witness: true",
+                       "{critical_gap: 3.0, reaction_time: 0.3, pedal_torque: 60.0}",
+                       "{lag: 1.0, gaps: [1.5, 6.0, 2.0], speed: 11.2}")
+    loaded = load_experiment(path)
+    result = run_trial(loaded, loaded.trials[0], "P01", tmp_path / "trial-001.mcap")
+    summary = result.summary
+    for lane in summary["lanes"]:
+        loop = lane["induction_loop"]
+        assert loop["passages"] == len(lane["arrivals"]["designed"])
+        # Within one SUMO step, as the issue asks; in fact to SUMO's printed 6 decimals.
+        assert loop["max_difference"] <= 0.01
+        assert loop["max_difference"] < 2e-6
+    # Without the witness none of it is there.
+    plain = load_experiment(_trial_file(
+        tmp_path / "plain", "ego: non_yielding",
+        "{critical_gap: 3.0, reaction_time: 0.3, pedal_torque: 60.0}",
+        "{lag: 1.0, gaps: [1.5, 6.0, 2.0], speed: 11.2}"))
+    lanes = run_trial(plain, plain.trials[0], "P01", tmp_path / "plain" / "t.mcap").summary["lanes"]
+    assert all(lane["induction_loop"] is None for lane in lanes)
