@@ -356,9 +356,9 @@ class TrialSettings(StrictModel):
 class OutputSettings(StrictModel):
     """folder: where ``<experiment>/<participant>/trial-NNN.mcap`` go (relative to the
     current folder); log_rate_hz: sampling rate of the state channels [Hz];
-    scene_rate_hz: rate of the vehicles in the 3-D replay (``/scene``) [Hz], which a
-    person watches (25 Hz is video rate) and which costs more per sample than the
-    state channels; log_rate_hz must be an integer multiple of it."""
+    scene_rate_hz: rate of the 3-D replay (``/tf`` and ``/scene``) [Hz], which a person
+    watches (25 Hz is video rate) and which costs more per sample than the state
+    channels; log_rate_hz must be an integer multiple of it."""
 
     folder: str = Field("runs", min_length=1)
     log_rate_hz: float = Field(100.0, gt=0, le=1000)

@@ -36,7 +36,7 @@ def _tuple_getter(keys: tuple[str, ...]) -> Callable[[SignalBus], tuple[Any, ...
 class SceneSetup:
     """What the 3-D replay draws besides the bus: every lane of the network, the
     bicycle's footprint (length, width [m]), and every how many log samples the
-    vehicles are drawn (``/scene``; the bicycle's ``/tf`` is at every sample)."""
+    replay (``/tf`` and ``/scene``) is written."""
 
     lanes: tuple[LaneShape, ...]
     bike_length: float
@@ -98,7 +98,6 @@ class TrialRecorder(Component):
                                            *(("bike.lean",) if "lean" in self.bike_fields else ())))
             self._pose: tuple[float, ...] = ()
             self._bike_length = scene.bike_length
-            self._tf_bytes = b""
         self._events_written = 0
         self._last_checkpoint_ns = 0
         self._last_sample_ns = -1
@@ -145,19 +144,19 @@ class TrialRecorder(Component):
         self._last_sample_ns = stamp
 
     def _sample_scene(self, stamp: int, frame: TrafficFrame) -> None:
+        """The 3-D replay, at the scene rate: what a person watches needs no more."""
+        if self._samples_to_scene:
+            self._samples_to_scene -= 1
+            return
+        self._samples_to_scene = self._samples_per_scene - 1
         writer = self.writer
         pose = self._pose_of(self.bus)
         if pose != self._pose:
             # At rest the transform repeats but for its stamp; Foxglove keeps the last one.
             self._pose = pose
             x, y, heading, *lean = pose
-            self._tf_bytes = writer.encode(foxglove_scene.bike_transforms(
+            writer.write(self.tf_channel, stamp, foxglove_scene.bike_transforms(
                 stamp, x, y, heading, lean[0] if lean else 0.0, self._bike_length))
-            writer.write_encoded(self.tf_channel, stamp, self._tf_bytes)
-        if self._samples_to_scene:
-            self._samples_to_scene -= 1
-            return
-        self._samples_to_scene = self._samples_per_scene - 1
         writer.write(self.scene_channel, stamp, foxglove_scene.vehicle_scene(
             frame.stamp_ns, frame.vehicles, self._vehicle_lifetime))
 
