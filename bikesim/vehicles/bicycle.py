@@ -81,21 +81,18 @@ class BicycleLongitudinal(Component):
             return  # held at rest with no drive: nothing on the bus would change
         drive = self.model.drive_force(torque)
         s0 = self.s
-        self.s, self.speed = self.model.advance(s0, previous_speed, drive, self._brake_force(),
+        brake = bus["rider.front_brake_force"] + bus["rider.rear_brake_force"]
+        self.s, self.speed = self.model.advance(s0, previous_speed, drive, brake,
                                                 self.period_s, integrator=self.integrator)
-        self._turn_cranks(torque, self.s - s0)
+        if torque > 0.0:
+            self._turn_cranks(self.s - s0)
         self._rest_is_published = self.speed == 0.0 and previous_speed == 0.0
         self._publish(drive, (self.speed - previous_speed) / self.period_s)
 
-    def _brake_force(self) -> float:
-        bus = self.bus
-        force: float = bus["rider.front_brake_force"] + bus["rider.rear_brake_force"]
-        return force
-
-    def _turn_cranks(self, torque: float, distance: float) -> None:
-        """Engaged, the cranks turn 1/G of the wheel's turn; freewheeling, they stay."""
-        if torque > 0.0:
-            self.crank_angle = (self.crank_angle + distance / self._metres_per_crank_radian) % TWO_PI
+    def _turn_cranks(self, distance: float) -> None:
+        """Engaged (the rider pushes), the cranks turn 1/G of the wheel's turn; freewheeling,
+        they stay where they are (the callers only call it while the rider pushes)."""
+        self.crank_angle = (self.crank_angle + distance / self._metres_per_crank_radian) % TWO_PI
 
     def _publish(self, drive: float, accel: float) -> None:
         bus = self.bus
@@ -167,10 +164,11 @@ class WhippleBicycle(BicycleLongitudinal):
         drive = self.model.drive_force(torque)
         travelled0 = self.travelled
         self.travelled, self.speed = self.model.advance(
-            travelled0, speed0, drive, self._brake_force(), self.period_s,
-            integrator=self.integrator)
+            travelled0, speed0, drive, bus["rider.front_brake_force"] + bus["rider.rear_brake_force"],
+            self.period_s, integrator=self.integrator)
         distance = self.travelled - travelled0
-        self._turn_cranks(torque, distance)
+        if torque > 0.0:
+            self._turn_cranks(distance)
         steer0 = self.state[1]
         self.state = _UPRIGHT if supported else self._step_lateral(speed0)
         yaw_change = self.lateral.heading_change(distance, steer0, self.state[1])
