@@ -60,6 +60,24 @@ def validate(file: Annotated[Path, typer.Argument(help="Experiment YAML file.")]
 
 
 @app.command()
+def plan(
+    file: Annotated[Path, typer.Argument(help="Experiment YAML file.")],
+    participant: Annotated[str | None, typer.Option(
+        help="Participant id from the experiment (default: the first listed).")] = None,
+    everyone: Annotated[bool, typer.Option("--all", help="Every participant's plan.")] = False,
+    csv: Annotated[Path | None, typer.Option(
+        help="Write the plan to this new CSV file, one row per trial, instead of printing it.")] = None,
+) -> None:
+    """Print a participant's full trial list: block, trial, conditions and each lane's stream."""
+    def action() -> None:
+        from bikesim.protocol.plan_table import plan_command
+
+        for line in plan_command(file, participant, everyone, csv):
+            stdout.print(line)
+    _guarded(action)
+
+
+@app.command()
 def run(
     file: Annotated[Path, typer.Argument(help="Experiment YAML file.")],
     participant: Annotated[str | None, typer.Option(
@@ -69,14 +87,29 @@ def run(
     pace: Annotated[float | None, typer.Option(
         help="Simulated seconds per wall-clock second (1 = real time; default: as fast as "
              "possible).")] = None,
+    new_session: Annotated[bool, typer.Option(
+        "--new-session", help="Start a new session of the participant (in session-N/ inside "
+             "its folder) instead of resuming the current one; earlier files stay as they are."
+    )] = False,
 ) -> None:
-    """Run the experiment's trials for one participant and print a results row per trial."""
-    _guarded(lambda: _run(file, participant, out, pace))
+    """Run the experiment's trials for one participant and print a results row per trial.
+
+    Run again after a crash, a kill or Ctrl-C, it resumes at the first unfinished trial."""
+    _guarded(lambda: _run(file, participant, out, pace, new_session))
 
 
-def _run(file: Path, participant: str | None, out: Path | None, pace: float | None) -> None:
+def _run(file: Path, participant: str | None, out: Path | None, pace: float | None,
+         new_session: bool = False) -> None:
     from bikesim.protocol.load import load_experiment
-    from bikesim.record.session import SessionLog
+    from bikesim.record.mcap import partial_path
+    from bikesim.record.resume import (
+        Study,
+        participant_lock,
+        prepare_session,
+        resolved_json,
+        start_session,
+        trial_name,
+    )
     from bikesim.review.tables import GAP_COLUMNS, RESULT_COLUMNS, gap_rows, result_row
     from bikesim.sim.trial import run_trial
 
@@ -88,41 +121,52 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
     who = participant if participant is not None else experiment.participants[0]
     loaded.participant_index(who)
     plans = loaded.trials_for(who)  # drawn gaps differ between participants
-    folder = (out if out is not None else Path(experiment.output.folder)) / experiment.name / who
-    existing = sorted(folder.glob("trial-*.mcap*")) if folder.is_dir() else []
-    if existing:
-        raise InputError(f"already holds {len(existing)} trial files of this participant; "
-                         "bikesim never overwrites them: pass another --out or --participant",
-                         file=folder)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create the output folder ({exc.strerror})", file=folder) from None
-    session = SessionLog(folder / "session.jsonl")
-    session.append("session_start", experiment=experiment.name, participant=who,
-                   seed=experiment.seed, protocol_sha256=loaded.sha256,
-                   plan=[plan.conditions() for plan in plans])
-    table = Table(*RESULT_COLUMNS, title=f"{experiment.name} — {who}")
-    gaps = Table("trial", *GAP_COLUMNS, title="lags and gaps at the conflict points [s]")
-    for plan in plans:
-        path = folder / f"trial-{plan.index:03d}.mcap"
-        session.append("trial_start", trial=plan.index, file=path.name)
-        stderr.print(f"trial {plan.index}/{len(plans)} …", highlight=False)
-        result = run_trial(loaded, plan, who, path, pace=pace)
-        session.append("trial_end", trial=plan.index, file=path.name,
-                       outcome=result.summary["outcome"], reason=result.summary["reason"])
-        table.add_row(*result_row(plan.index, result.summary))
-        for row in gap_rows(result.summary):
-            gaps.add_row(str(plan.index), *row)
-        if result.error is not None:
-            stdout.print(table)
-            if isinstance(result.error, KeyboardInterrupt):
-                raise result.error
-            raise BikesimError(f"trial {plan.index} aborted ({result.summary['reason']}); "
-                               f"its file {path} is finished and readable")
-    stdout.print(table)
-    stdout.print(gaps)
-    stdout.print(f"trial files: {folder}")
+    root = (out if out is not None else Path(experiment.output.folder)) / experiment.name / who
+    study = Study(experiment.name, who, experiment.seed, loaded.sha256,
+                  tuple(plan.index for plan in plans), tuple(plan.conditions() for plan in plans),
+                  resolved_json(loaded.resolved_yaml))
+    with participant_lock(root):
+        # Everything is decided before anything is written: a refusal changes nothing.
+        session_plan = prepare_session(root, study, new_session=new_session)
+        for line in session_plan.report(who):
+            stdout.print(line)
+        if not session_plan.to_run:
+            if session_plan.writes:
+                start_session(session_plan, study)
+            return
+        session = start_session(session_plan, study)
+        folder = session_plan.folder
+        table = Table(*RESULT_COLUMNS, title=f"{experiment.name} — {who}"
+                      + (f", session {session_plan.number}" if session_plan.number > 1 else ""))
+        gaps = Table("trial", *GAP_COLUMNS, title="lags and gaps at the conflict points [s]")
+        for plan in plans:
+            if plan.index not in session_plan.to_run:
+                continue
+            path = folder / trial_name(plan.index)
+            if path.exists() or partial_path(path).exists():
+                raise BikesimError(f"{path} (or its .partial) appeared before the trial started; "
+                                   "bikesim never overwrites a trial file")
+            session.append("trial_start", trial=plan.index, file=path.name)
+            stderr.print(f"trial {plan.index}/{len(plans)} …", highlight=False)
+            result = run_trial(loaded, plan, who, path, pace=pace)
+            session.append("trial_end", trial=plan.index, file=path.name,
+                           outcome=result.summary["outcome"], reason=result.summary["reason"])
+            table.add_row(*result_row(plan.index, result.summary))
+            for row in gap_rows(result.summary):
+                gaps.add_row(str(plan.index), *row)
+            if result.error is not None:
+                stdout.print(table)
+                if isinstance(result.error, KeyboardInterrupt):
+                    stderr.print(f"trial {plan.index} interrupted; its file {path} is finished "
+                                 "(aborted) and kept; run the same command again to run it again "
+                                 "and go on")
+                    raise result.error
+                raise BikesimError(f"trial {plan.index} aborted ({result.summary['reason']}); "
+                                   f"its file {path} is finished and readable; run the same "
+                                   "command again to run it again and go on")
+        stdout.print(table)
+        stdout.print(gaps)
+        stdout.print(f"trial files: {folder}")
 
 
 @app.command()
@@ -140,6 +184,20 @@ def recover(
         stdout.print(f"{done.path}: {done.messages} messages up to {done.last_time:.3f} s, "
                      f"outcome aborted" + (f"; the damaged tail was dropped ({done.damaged_tail})"
                                            if done.damaged_tail else ""))
+    _guarded(action)
+
+
+@app.command()
+def schema(
+    out: Annotated[Path, typer.Option(
+        help="Folder to write experiment.schema.json (and protocol.schema.json) into.")] = Path("."),
+) -> None:
+    """Write the JSON Schema (draft 2020-12) of experiment and protocol files, for editors."""
+    def action() -> None:
+        from bikesim.protocol.schema import write_schemas
+
+        for path in write_schemas(out):
+            stdout.print(f"{path}")
     _guarded(action)
 
 

@@ -20,8 +20,9 @@ class BikesimError(Exception):
 class InputError(BikesimError):
     """Bad input: a file, a field or a value that cannot be used.
 
-    The message names, where known, the file, the line, the field path, the
-    value and what is allowed, so one line tells the user what to fix.
+    The message names, where known, the file, the line and column (both from 1),
+    the field path, the value and what is allowed, so one line tells the user what
+    to fix: ``file:line:column: field: value: problem``.
     """
 
     exit_code = 2
@@ -32,6 +33,7 @@ class InputError(BikesimError):
         *,
         file: Path | str | None = None,
         line: int | None = None,
+        column: int | None = None,
         field: str | None = None,
         value: Any = None,
         has_value: bool = False,
@@ -39,6 +41,7 @@ class InputError(BikesimError):
         self.problem = problem
         self.file = None if file is None else str(file)
         self.line = line
+        self.column = None if line is None else column
         self.field = field
         self.value = value
         self.has_value = has_value
@@ -47,7 +50,9 @@ class InputError(BikesimError):
     def _format(self) -> str:
         where = ""
         if self.file is not None:
-            where = self.file if self.line is None else f"{self.file}:{self.line}"
+            where = self.file
+            if self.line is not None:
+                where += f":{self.line}" if self.column is None else f":{self.line}:{self.column}"
             where += ": "
         field = f"{self.field}: " if self.field else ""
         value = f"{_short_repr(self.value)}: " if self.has_value else ""

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/schema/experiment.schema.json
 # The demo on a leaning bicycle (Whipple model): the synthetic rider balances with a
 # speed-scheduled LQR while it crosses. Gaps are rear-to-front times at the conflict
 # point, in seconds.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/schema/experiment.schema.json
 # The demo on a motorcycle (Arioui et al. 2010): a synthetic motorcyclist waits at the
 # kerb in first gear, clutch pulled, takes the first gap it judges long enough, slips the
 # clutch to launch and cruises across, balancing along its path with the eq. 41 lean

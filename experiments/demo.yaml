@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/schema/experiment.schema.json
 # The demo: one synthetic rider crossing a two-lane street through gap-controlled
 # traffic. Gaps are rear-to-front times at the conflict point, in seconds.
 name: demo

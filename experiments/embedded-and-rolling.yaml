@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/schema/experiment.schema.json
 # Stream specifications beyond listed gaps, on the two-lane street: target gaps
 # embedded in uncrossable filler, background gaps drawn from a distribution,
 # per-segment and per-vehicle types and speeds, and two-lane pair designs.

@@ -8,16 +8,19 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Discriminator, Field, StringConstraints, Tag, field_validator, model_validator
+from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
 from bikesim.protocol.base import StrictModel
+from bikesim.protocol.names import Name as Name
+from bikesim.protocol.names import PresetName as PresetName
+from bikesim.protocol.names import WhipplePresetName as WhipplePresetName
+from bikesim.protocol.protocol import (
+    ParticipantEntry,
+    ParticipantRecord,
+    ProtocolReference,
+    participant_record,
+)
 from bikesim.traffic.streams import GapDefinition, VehicleTypeName
-
-Name = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=64)]
-"""A name that is safe as a folder name: letters, digits, ``_``, ``.`` and ``-``."""
-
-PresetName = Literal["Hank20in", "Hank24in", "Hank26in"]
-"""Must name exactly the presets in :data:`bikesim.vehicles.longitudinal.PRESETS`."""
 
 
 class TrafficSettings(StrictModel):
@@ -41,11 +44,6 @@ class TrafficSettings(StrictModel):
     ego: Literal["off", "non_yielding", "yielding"] = "non_yielding"
     on_collision: Literal["end_trial", "log"] = "end_trial"
     witness: bool = False
-
-
-WhipplePresetName = Literal["Meijaard2007", "Meijaard2007Scaled20in", "Meijaard2007Scaled24in",
-                            "Meijaard2007Scaled26in"]
-"""Must name exactly the presets in :data:`bikesim.vehicles.whipple.PRESETS`."""
 
 
 class LateralSettings(StrictModel):
@@ -372,6 +370,13 @@ class Experiment(StrictModel):
     (:class:`MotorcycleSettings`), exactly one, ridden by the matching ``rider``; a file
     that gives neither and whose rider pedals gets the default bicycle (the load checks
     the rest, :func:`bikesim.protocol.load.load_experiment`).
+
+    participants: ids, or records with group, age [years], mass [kg] and height [m]
+    (:class:`~bikesim.protocol.protocol.ParticipantRecord`); a participant's index in
+    this list seeds its plan, so new participants go at the end. The trials are either
+    ``trials`` (each listed, run in order: the simplest protocol, one fixed block) or
+    ``protocol`` (:class:`~bikesim.protocol.protocol.ProtocolSettings`, inline or the path
+    of a protocol file found from the experiment's folder upwards), exactly one.
     """
 
     name: Name
@@ -382,8 +387,10 @@ class Experiment(StrictModel):
     bicycle: BicycleSettings | None = None
     motorcycle: MotorcycleSettings | None = None
     rider: AnyRider
-    participants: list[Name] = Field(default_factory=lambda: ["P01"], min_length=1)
-    trials: list[TrialSettings] = Field(min_length=1, max_length=10000)
+    participants: list[ParticipantEntry] = Field(default_factory=lambda: ["P01"], min_length=1,
+                                                 max_length=10000)
+    trials: Annotated[list[TrialSettings], Field(min_length=1, max_length=10000)] | None = None
+    protocol: ProtocolReference | None = None
     output: OutputSettings = OutputSettings()
 
     @model_validator(mode="before")
@@ -402,6 +409,10 @@ class Experiment(StrictModel):
         seen: set[str] = set()
         for participant in ids:
             if participant in seen:
-                raise ValueError(f"participant {participant!r} is listed twice")
+                raise ValueError(f"participant {str(participant)!r} is listed twice")
             seen.add(participant)
         return ids
+
+    def participant(self, participant: str) -> ParticipantRecord:
+        """The record of ``participant`` (ValueError when it is not listed)."""
+        return participant_record(self.participants[self.participants.index(participant)])

@@ -7,12 +7,15 @@ runs or any output folder is created. The stream planning itself is in
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
+
+import orjson
 
 from bikesim.errors import InputError
 from bikesim.protocol.experiment import (
@@ -22,6 +25,9 @@ from bikesim.protocol.experiment import (
     MotorcycleSettings,
 )
 from bikesim.protocol.planning import TrialPlan, plan_trials
+from bikesim.protocol.protocol import BicycleRule, ParticipantRecord, ProtocolSettings
+from bikesim.protocol.schedule import ProtocolSource, plan_protocol
+from bikesim.protocol.sites import Site
 from bikesim.protocol.validation import validate_document
 from bikesim.protocol.yamlio import YamlDocument, dump_yaml, load_yaml
 from bikesim.riders.motorcycle_controls import DEFAULT_DESIGN_SPEEDS, LeanSchedule
@@ -42,7 +48,8 @@ from bikesim.vehicles.motorcycle_vehicle import footprint_length
 from bikesim.vehicles.whipple import PRESETS as WHIPPLE_PRESETS
 from bikesim.vehicles.whipple import WhippleParams
 
-__all__ = ["LoadedExperiment", "MotorcycleSetup", "TrialPlan", "find_upwards", "load_experiment"]
+__all__ = ["LoadedExperiment", "MotorcycleSetup", "ParticipantVehicle", "TrialPlan", "find_upwards",
+           "load_experiment"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,35 @@ class MotorcycleSetup:
     length: float
     width: float
     large_lean: bool
+
+
+@dataclass(frozen=True)
+class ParticipantVehicle:
+    """The vehicle one participant rides, resolved from the experiment, the protocol's
+    ``bicycle_by_participant`` rules and the participant's record.
+
+    preset: the longitudinal preset (``Hank24in``, ``YamahaRD125``); rule: the rule of
+    ``bicycle_by_participant`` that chose it (from 0), None without rules; lateral_preset:
+    the leaning bicycle's Whipple preset (None when it does not lean, and for a
+    motorcycle); rider_mass [kg] and where it comes from: ``participant`` (the record's
+    mass, which overrides the vehicle section's), ``experiment`` (``bicycle.rider_mass``
+    or the motorcycle's ``rider_mass`` override) or ``preset``. Exactly one of
+    ``bicycle`` (with ``lateral`` when it leans) and ``motorcycle`` is set.
+    """
+
+    preset: str
+    rule: int | None
+    lateral_preset: str | None
+    rider_mass: float
+    rider_mass_from: Literal["participant", "experiment", "preset"]
+    bicycle: LongitudinalParams | None
+    lateral: WhippleParams | None
+    motorcycle: MotorcycleSetup | None
+
+    def describe(self) -> dict[str, Any]:
+        """What plans print and plan hashes cover."""
+        return {"preset": self.preset, "rule": self.rule, "lateral_preset": self.lateral_preset,
+                "rider_mass": self.rider_mass, "rider_mass_from": self.rider_mass_from}
 
 
 @dataclass(frozen=True)
@@ -73,10 +109,19 @@ class LoadedExperiment:
     lateral: WhippleParams | None
     clock: Clock
     trials: tuple[TrialPlan, ...]
-    """The first participant's trial plans (every participant's, unless a stream draws gaps)."""
+    """The first participant's trial plans (every participant's too, unless a stream draws gaps
+    or a protocol orders trials by participant: use :meth:`trials_for`)."""
     participant_trials: tuple[tuple[TrialPlan, ...], ...] = ()
     """Every participant's trial plans, in the order of ``experiment.participants``."""
     motorcycle: MotorcycleSetup | None = None
+    participant_vehicles: tuple[ParticipantVehicle, ...] = ()
+    """Every participant's vehicle, in the order of ``experiment.participants``; ``bicycle``,
+    ``lateral`` and ``motorcycle`` above are the experiment's own, before any participant's
+    rule or mass (:meth:`for_participant` puts a participant's in their place)."""
+    protocol: ProtocolSettings | None = None
+    """The protocol as resolved (also ``experiment.protocol``), None for listed ``trials``."""
+    protocol_path: Path | None = None
+    """The protocol's own file, None when inline or for listed trials."""
 
     @cached_property
     def resolved_yaml(self) -> str:
@@ -87,6 +132,10 @@ class LoadedExperiment:
         for vehicle in ("bicycle", "motorcycle"):
             if resolved[vehicle] is None:
                 del resolved[vehicle]
+        # Likewise whichever of trials and protocol the file does not use.
+        for trials in ("trials", "protocol"):
+            if resolved[trials] is None:
+                del resolved[trials]
         return dump_yaml(resolved)
 
     @cached_property
@@ -113,9 +162,54 @@ class LoadedExperiment:
         return hashlib.sha256(self.resolved_yaml.encode()).hexdigest()
 
     def trials_for(self, participant: str) -> tuple[TrialPlan, ...]:
-        """The trial plans of ``participant``, whose seed draws its background gaps."""
+        """The trial plans of ``participant``: its order of blocks and conditions, and the
+        background gaps its seed draws."""
         index = self.participant_index(participant)
         return self.participant_trials[index] if self.participant_trials else self.trials
+
+    def vehicle_for(self, participant: str) -> ParticipantVehicle:
+        """The vehicle ``participant`` rides (its bicycle by the protocol's rules, its mass)."""
+        return self.participant_vehicles[self.participant_index(participant)]
+
+    def for_participant(self, participant: str) -> LoadedExperiment:
+        """This experiment with ``participant``'s vehicle as ``bicycle``, ``lateral`` and
+        ``motorcycle``, which the trial runner uses: run a participant's trials with it."""
+        vehicle = self.vehicle_for(participant)
+        mine = dataclasses.replace(self, bicycle=vehicle.bicycle, lateral=vehicle.lateral,
+                                   motorcycle=vehicle.motorcycle)
+        # The riders' controllers cost seconds to design and depend on the lateral models
+        # only, which a participant's mass does not change.
+        if mine.lateral == self.lateral and "steering" in self.__dict__:
+            mine.__dict__["steering"] = self.__dict__["steering"]
+        if (mine.motorcycle is not None and self.motorcycle is not None
+                and mine.motorcycle.lateral == self.motorcycle.lateral
+                and mine.motorcycle.large_lean == self.motorcycle.large_lean
+                and "lean_schedule" in self.__dict__):
+            mine.__dict__["lean_schedule"] = self.__dict__["lean_schedule"]
+        return mine
+
+    def plan_identity(self, participant: str) -> dict[str, Any]:
+        """Everything ``participant``'s trials depend on, as plain data: the resolved
+        experiment without its list of participants, the participant's index and record,
+        its vehicle (:meth:`ParticipantVehicle.describe`) and every trial's
+        :meth:`TrialPlan.record` in order. Adding participants at the end, or changing
+        another participant's record, leaves it unchanged."""
+        index = self.participant_index(participant)
+        experiment = self.experiment.model_dump(mode="json")
+        del experiment["participants"]
+        for unused in ("bicycle", "motorcycle", "trials", "protocol"):
+            if experiment[unused] is None:
+                del experiment[unused]
+        record = self.experiment.participant(participant).model_dump(mode="json", exclude_none=True)
+        return {"experiment": experiment, "participant": {"index": index, **record},
+                "vehicle": self.participant_vehicles[index].describe(),
+                "trials": [plan.record() for plan in self.trials_for(participant)]}
+
+    def plan_sha256(self, participant: str) -> str:
+        """sha256 of the canonical JSON (keys sorted, no spaces) of :meth:`plan_identity`:
+        equal for two loads exactly when the participant's trials would be the same."""
+        text = orjson.dumps(self.plan_identity(participant), option=orjson.OPT_SORT_KEYS)
+        return hashlib.sha256(text).hexdigest()
 
     def participant_index(self, participant: str) -> int:
         try:
@@ -142,6 +236,9 @@ def load_experiment(path: Path) -> LoadedExperiment:
     """Parse, validate and plan ``path``; raises :class:`InputError` on the first problem."""
     document = load_yaml(path)
     experiment = validate_document(document, Experiment)
+    source = _protocol_source(document, experiment, path)
+    if source is not None:
+        experiment = _apply_end_rules(document, experiment, source)
     clock = _check_timing(document, experiment)
     folder = find_upwards(path.resolve().parent, experiment.traffic.scenario)
     if folder is None or not folder.is_dir():
@@ -161,9 +258,163 @@ def load_experiment(path: Path) -> LoadedExperiment:
             update={"length": motorcycle.length})})
     network = read_lanes(scenario.net_file)
     limits = {crossing.name: network[crossing.sumo_lane].speed for crossing in scenario.crossings}
-    plans = plan_trials(document, experiment, scenario, limits)
+    vehicles = _participant_vehicles(document, experiment, source, bicycle, lateral, motorcycle)
+    protocol = None
+    if source is None:
+        plans = plan_trials(document, experiment, scenario, limits)
+    else:
+        planned = plan_protocol(source, experiment, scenario, limits)
+        plans, protocol = planned.participants, planned.resolved
+        # The resolved experiment holds the protocol itself (with its CSV rows), so that its
+        # hash and every trial file's copy say what was run.
+        experiment = experiment.model_copy(update={"protocol": protocol})
+    protocol_path = source.site.document.path if source is not None and not source.site.prefix else None
     return LoadedExperiment(path, document, experiment, scenario, bicycle, lateral, clock, plans[0],
-                            plans, motorcycle)
+                            plans, motorcycle, vehicles, protocol, protocol_path)
+
+
+def _protocol_source(document: YamlDocument, experiment: Experiment, path: Path) -> ProtocolSource | None:
+    """The experiment's protocol and where it stands, or None for listed ``trials``."""
+    if experiment.trials is not None and experiment.protocol is not None:
+        raise document.error("give either trials or protocol, not both: listed trials are a "
+                             "protocol of one fixed block", ("protocol",), has_value=False)
+    if experiment.protocol is None:
+        if experiment.trials is None:
+            raise document.error("required field is missing: give trials (the trials, listed) or "
+                                 "protocol (a protocol file, or the protocol itself)", ("trials",),
+                                 has_value=False)
+        return None
+    folder = path.resolve().parent
+    if isinstance(experiment.protocol, ProtocolSettings):
+        return ProtocolSource(experiment.protocol, Site(document, ("protocol",)), folder)
+    found = find_upwards(folder, experiment.protocol)
+    if found is None or not found.is_file():
+        what = "is a folder, not a protocol file" if found is not None else \
+            "no such protocol file here or in any parent folder"
+        raise document.error(what, ("protocol",), value=experiment.protocol)
+    protocol_document = load_yaml(found)
+    settings = validate_document(protocol_document, ProtocolSettings)
+    return ProtocolSource(settings, Site(protocol_document), found.parent)
+
+
+def _apply_end_rules(document: YamlDocument, experiment: Experiment, source: ProtocolSource) -> Experiment:
+    """The protocol's collision rule as the experiment's ``traffic.on_collision``."""
+    rule = source.settings.end.on_collision
+    if rule is None:
+        return experiment
+    traffic = experiment.traffic
+    if "on_collision" in traffic.model_fields_set and traffic.on_collision != rule:
+        raise document.error(f"the protocol's end.on_collision is {rule}: leave this out, or make "
+                             f"them agree", ("traffic", "on_collision"), value=traffic.on_collision)
+    return experiment.model_copy(update={"traffic": traffic.model_copy(update={"on_collision": rule})})
+
+
+def _participant_vehicles(document: YamlDocument, experiment: Experiment, source: ProtocolSource | None,
+                          bicycle: LongitudinalParams | None, lateral: WhippleParams | None,
+                          motorcycle: MotorcycleSetup | None) -> tuple[ParticipantVehicle, ...]:
+    """Each participant's vehicle: the bicycle its rule chooses, its mass as the rider's."""
+    rules = [] if source is None else source.settings.bicycle_by_participant
+    site = None if source is None else source.site.at("bicycle_by_participant")
+    if rules and site is not None:
+        if experiment.bicycle is None:
+            raise site.error("chooses a bicycle, but this experiment rides a motorcycle; leave the "
+                             "rules out of its protocol", (), has_value=False)
+        if "preset" in experiment.bicycle.model_fields_set:
+            raise document.error("chosen for each participant by the protocol's "
+                                 "bicycle_by_participant; leave it out here", ("bicycle", "preset"),
+                                 value=experiment.bicycle.preset)
+        for number, bounds in enumerate(rules):
+            for low, high in (("min_age", "max_age"), ("min_height", "max_height")):
+                bottom, top = getattr(bounds, low), getattr(bounds, high)
+                if bottom is not None and top is not None and bottom > top:
+                    raise site.error(f"must be at least {low} ({bottom:g}); no one would match",
+                                     (number, high), value=top)
+    vehicles = []
+    for index, entry in enumerate(experiment.participants):
+        record = experiment.participant(entry)
+        if experiment.motorcycle is not None and motorcycle is not None:
+            vehicles.append(_motorcycle_for(document, experiment, index, record, motorcycle))
+            continue
+        settings = experiment.bicycle
+        if settings is None or bicycle is None:
+            raise document.error("the experiment needs a bicycle or a motorcycle section", ("bicycle",),
+                                 has_value=False)
+        rule_number, rule = _matching_rule(document, rules, site, index, record)
+        preset = settings.preset if rule is None else rule.preset
+        lateral_preset = None if settings.lateral is None else (
+            settings.lateral.preset if rule is None or rule.lateral_preset is None else rule.lateral_preset)
+        overrides = settings.overrides()
+        mass_from: Literal["participant", "experiment", "preset"] = (
+            "participant" if record.mass is not None
+            else "experiment" if "rider_mass" in overrides else "preset")
+        if record.mass is not None:
+            overrides["rider_mass"] = record.mass
+        params = bicycle if rule is None and record.mass is None else \
+            PRESETS[preset].with_overrides(**overrides)
+        whipple = lateral
+        if settings.lateral is not None and lateral_preset != settings.lateral.preset:
+            if "preset" in settings.lateral.model_fields_set:
+                raise document.error(f"the protocol's bicycle_by_participant rule {rule_number} "
+                                     f"chooses {lateral_preset} for participant {entry}; leave this "
+                                     "out", ("bicycle", "lateral", "preset"), value=settings.lateral.preset)
+            whipple = WHIPPLE_PRESETS[lateral_preset or settings.lateral.preset].with_overrides(
+                **settings.lateral.overrides)
+        vehicles.append(ParticipantVehicle(preset, rule_number, lateral_preset, params.rider_mass,
+                                           mass_from, params, whipple, None))
+    return tuple(vehicles)
+
+
+def _matching_rule(document: YamlDocument, rules: list[BicycleRule], site: Site | None, index: int,
+                   record: ParticipantRecord) -> tuple[int | None, BicycleRule | None]:
+    """The first rule of ``bicycle_by_participant`` that matches the participant."""
+    if not rules or site is None:
+        return None, None
+    tests = (("age", "min_age", "max_age", "years"), ("height", "min_height", "max_height", "m"))
+    for number, rule in enumerate(rules):
+        matches = True
+        for name, low, high, unit in tests:
+            bottom, top = getattr(rule, low), getattr(rule, high)
+            if bottom is None and top is None:
+                continue
+            value = getattr(record, name)
+            if value is None:
+                raise document.error(f"has no {name} [{unit}], which rule {number} of the protocol's "
+                                     f"bicycle_by_participant tests ({_place(site, (number,))}); "
+                                     f"give it", ("participants", index), value=record.id)
+            if (bottom is not None and value < bottom) or (top is not None and value > top):
+                matches = False
+        if rule.group is not None:
+            if record.group is None:
+                raise document.error(f"has no group, which rule {number} of the protocol's "
+                                     f"bicycle_by_participant tests ({_place(site, (number,))}); "
+                                     "give it", ("participants", index), value=record.id)
+            matches = matches and record.group == rule.group
+        if matches:
+            return number, rule
+    raise document.error(f"matches no rule of the protocol's bicycle_by_participant ({_place(site, ())}); "
+                         "add a last rule without bounds for everyone else",
+                         ("participants", index), value=record.id)
+
+
+def _place(site: Site, loc: tuple[int | str, ...]) -> str:
+    """``file:line`` of ``loc`` in ``site``."""
+    return f"{site.document.path}:{site.line_of(loc)}"
+
+
+def _motorcycle_for(document: YamlDocument, experiment: Experiment, index: int, record: ParticipantRecord,
+                    motorcycle: MotorcycleSetup) -> ParticipantVehicle:
+    settings = experiment.motorcycle
+    preset = settings.longitudinal_preset if settings is not None else "YamahaRD125"
+    given = settings is not None and "rider_mass" in settings.longitudinal_overrides
+    if record.mass is None:
+        return ParticipantVehicle(preset, None, None, motorcycle.longitudinal.rider_mass,
+                                  "experiment" if given else "preset", None, None, motorcycle)
+    try:
+        longitudinal = motorcycle.longitudinal.with_overrides(rider_mass=record.mass)
+    except InputError as exc:
+        raise document.error(exc.problem, ("participants", index, "mass"), value=record.mass) from None
+    mine = dataclasses.replace(motorcycle, longitudinal=longitudinal)
+    return ParticipantVehicle(preset, None, None, record.mass, "participant", None, None, mine)
 
 
 def _check_vehicle(document: YamlDocument, experiment: Experiment) -> None:

@@ -1,6 +1,7 @@
 """Planning a trial's streams: every lane's designed gaps, vehicles and pairs, checked.
 
-From a trial's stream specification (the experiment file's ``trials``) to the plain
+From a trial's stream specification (an entry of the experiment file's ``trials``, or a
+protocol's stream template filled in with a condition's values) to the plain
 per-lane :class:`~bikesim.traffic.streams.StreamDesign` the exact-arrival machinery
 runs: listed gaps, embedded targets, background gaps drawn from the participant's
 seed, per-vehicle types and speeds, and aligned or rolling pairs. Every error is an
@@ -23,6 +24,7 @@ from bikesim.protocol.experiment import (
     TrialSettings,
     VehicleSettings,
 )
+from bikesim.protocol.sites import ErrorSite
 from bikesim.protocol.yamlio import YamlDocument
 from bikesim.traffic.geometry import LaneCrossing
 from bikesim.traffic.scenario import Scenario
@@ -39,19 +41,37 @@ from bikesim.traffic.streams import (
     first_overlap,
 )
 
+FactorLevel = bool | int | float | str
+"""A factor's level label in a plan."""
+
 
 @dataclass(frozen=True)
 class TrialPlan:
-    """One trial to run: its 1-based index, the lane streams in crossing order, timeout [s].
+    """One trial to run: its 1-based index (the trial number of the participant's plan, which
+    names its file and seeds it), the lane streams in crossing order, timeout [s].
 
     participant_index: the participant whose seed drew the plan's background gaps, or
     None when the plan draws nothing and is the same for every participant.
+
+    Where it comes from: ``block`` (its name; ``trials`` for an experiment's listed
+    trials), ``block_kind`` (``practice`` or ``test``), ``block_index`` (the block's place
+    in the protocol file, from 0), ``block_trial`` (the trial's number within the block,
+    from 1), ``condition`` (the condition's place in the block's conditions, from 0; a
+    listed trial's own place), ``repetition`` (which time this condition runs in the
+    block, from 1) and ``factors`` (each factor's level label).
     """
 
     index: int
     designs: tuple[StreamDesign, ...]
     timeout: float
     participant_index: int | None = None
+    block: str = "trials"
+    block_kind: Literal["practice", "test"] = "test"
+    block_index: int = 0
+    block_trial: int = 0
+    condition: int = 0
+    repetition: int = 1
+    factors: tuple[tuple[str, FactorLevel], ...] = ()
 
     def conditions(self) -> dict[str, object]:
         """Every designed value, by lane: what the trial file's metadata and the session log hold.
@@ -61,6 +81,14 @@ class TrialPlan:
         designed (empty when listed as ``gaps``); ``pairs`` the lane's pair designs.
         """
         return {design.lane: _conditions(design) for design in self.designs}
+
+    def record(self) -> dict[str, Any]:
+        """The whole plan of this trial as plain data: where it comes from in the protocol,
+        its factor levels, timeout [s] and every lane's :meth:`conditions`."""
+        return {"trial": self.index, "block": self.block, "block_kind": self.block_kind,
+                "block_index": self.block_index, "block_trial": self.block_trial,
+                "condition": self.condition, "repetition": self.repetition,
+                "factors": dict(self.factors), "timeout": self.timeout, "lanes": self.conditions()}
 
 
 def _conditions(design: StreamDesign) -> dict[str, object]:
@@ -148,23 +176,28 @@ class _LaneDraft:
     drawn: bool = False
 
 
-def _trial_draws(spec: TrialSettings) -> bool:
+def trial_draws(spec: TrialSettings) -> bool:
+    """Whether the trial draws background gaps (and so differs between participants and trials)."""
     return any(segment.background is not None
                for stream in spec.lanes.values() for segment in stream.segments)
 
 
 def plan_trials(document: YamlDocument, experiment: Experiment, scenario: Scenario,
                 limits: dict[str, float]) -> tuple[tuple[TrialPlan, ...], ...]:
-    """Every participant's trial plans; a trial without drawn gaps is planned once for all."""
+    """Every participant's plans of the experiment's listed ``trials`` (one fixed block); a
+    trial without drawn gaps is planned once for all."""
+    trials = experiment.trials or []
     shared: dict[int, TrialPlan] = {}
     plans = []
     for participant_index in range(len(experiment.participants)):
         mine = []
-        for index, spec in enumerate(experiment.trials):
-            if not _trial_draws(spec) and index in shared:
+        for index, spec in enumerate(trials):
+            if not trial_draws(spec) and index in shared:
                 mine.append(shared[index])
                 continue
-            plan = _plan_trial(document, experiment, scenario, limits, index, participant_index)
+            plan = replace(plan_spec(document, experiment, scenario, limits, spec, ("trials", index),
+                                     index + 1, participant_index),
+                           block_trial=index + 1, condition=index)
             if plan.participant_index is None:
                 shared[index] = plan
             mine.append(plan)
@@ -172,32 +205,34 @@ def plan_trials(document: YamlDocument, experiment: Experiment, scenario: Scenar
     return tuple(plans)
 
 
-def _plan_trial(document: YamlDocument, experiment: Experiment, scenario: Scenario,
-                limits: dict[str, float], index: int, participant_index: int = 0) -> TrialPlan:
-    spec = experiment.trials[index]
+def plan_spec(site: ErrorSite, experiment: Experiment, scenario: Scenario, limits: dict[str, float],
+              spec: TrialSettings, base: tuple[int | str, ...], trial_number: int,
+              participant_index: int = 0) -> TrialPlan:
+    """The checked plan of one trial's stream specification ``spec``, which stands at ``base``
+    of ``site``; trial ``trial_number`` (from 1) of participant ``participant_index``, whose
+    seed draws any background gaps."""
     known = [crossing.name for crossing in scenario.crossings]
     for lane in spec.lanes:
         if lane not in known:
-            raise document.error(f"no such lane in scenario {scenario.name}; its lanes are "
-                                 f"{', '.join(known)}", ("trials", index, "lanes", lane),
-                                 value=lane)
+            raise site.error(f"no such lane in scenario {scenario.name}; its lanes are "
+                             f"{', '.join(known)}", (*base, "lanes", lane), value=lane)
     missing = [lane for lane in known if lane not in spec.lanes]
     if missing:
-        raise document.error(f"every lane of scenario {scenario.name} needs a stream; missing: "
-                             f"{', '.join(missing)}", ("trials", index, "lanes"), has_value=False)
-    drawn = _trial_draws(spec)
+        raise site.error(f"every lane of scenario {scenario.name} needs a stream; missing: "
+                         f"{', '.join(missing)}", (*base, "lanes"), has_value=False)
+    drawn = trial_draws(spec)
     # Problems that only some draws show say whose draws they were.
     whose = (f" (with the gaps drawn for participant {experiment.participants[participant_index]})"
              if drawn else "")
     drafts = {}
     for crossing in scenario.crossings:
-        draft = _LaneDraft(crossing, spec.lanes[crossing.name], ("trials", index, "lanes", crossing.name))
-        rng = stream_generator(experiment.seed, participant_index, index + 1, crossing.index)
-        _draft_gaps(document, draft, rng)
-        _draft_vehicles(document, draft)
-        _check_speeds(document, experiment, draft, limits[crossing.name])
+        draft = _LaneDraft(crossing, spec.lanes[crossing.name], (*base, "lanes", crossing.name))
+        rng = stream_generator(experiment.seed, participant_index, trial_number, crossing.index)
+        _draft_gaps(site, draft, rng)
+        _draft_vehicles(site, draft)
+        _check_speeds(site, experiment, draft, limits[crossing.name])
         drafts[crossing.name] = draft
-    pairs = _check_pairs(document, scenario, spec, index, drafts)
+    pairs = _check_pairs(site, scenario, spec, base, drafts)
     far_of = {pair.far: (number, pair) for number, pair in enumerate(pairs)}
     designs: dict[str, StreamDesign] = {}
     for crossing in scenario.crossings:
@@ -207,13 +242,13 @@ def _plan_trial(document: YamlDocument, experiment: Experiment, scenario: Scenar
         if crossing.name in far_of:
             number, pair = far_of[crossing.name]
             if draft.stream.lag is not None:
-                raise document.error(f"set by pair {number} of this trial ({pair.kind}); leave it out",
-                                     lag_loc, value=draft.stream.lag)
-            lag = _paired_lag(document, designs[pair.near], _design(draft, 0.0, ()), pair,
-                              ("trials", index, "pairs", number), whose)
+                raise site.error(f"set by pair {number} of this trial ({pair.kind}); leave it out",
+                                 lag_loc, value=draft.stream.lag)
+            lag = _paired_lag(site, designs[pair.near], _design(draft, 0.0, ()), pair,
+                              (*base, "pairs", number), whose)
         elif draft.stream.lag is None:
-            raise document.error("required field is missing (only the far lane of a pair leaves "
-                                 "it out)", lag_loc, has_value=False)
+            raise site.error("required field is missing (only the far lane of a pair leaves "
+                             "it out)", lag_loc, has_value=False)
         else:
             lag = draft.stream.lag
         for pair in pairs:
@@ -225,9 +260,9 @@ def _plan_trial(document: YamlDocument, experiment: Experiment, scenario: Scenar
                     partner_gap=pair.far_gap if role == "near" else pair.near_gap,
                     offset=pair.offset))
         design = _design(draft, lag, tuple(links))
-        _check_overlap(document, draft, design, whose)
+        _check_overlap(site, draft, design, whose)
         designs[crossing.name] = design
-    return TrialPlan(index + 1, tuple(designs[crossing.name] for crossing in scenario.crossings),
+    return TrialPlan(trial_number, tuple(designs[crossing.name] for crossing in scenario.crossings),
                      spec.timeout, participant_index if drawn else None)
 
 
@@ -250,7 +285,7 @@ MAX_GAPS = 1000
 """The most gaps one lane's stream may have."""
 
 
-def _draft_gaps(document: YamlDocument, draft: _LaneDraft, rng: np.random.Generator) -> None:
+def _draft_gaps(document: ErrorSite, draft: _LaneDraft, rng: np.random.Generator) -> None:
     """The lane's gaps and where each comes from, drawing background gaps from ``rng``."""
     stream = draft.stream
     if stream.segments and "gaps" in stream.model_fields_set:
@@ -321,7 +356,7 @@ def _add_gap(draft: _LaneDraft, gap: float, source: _Source, *, lowest: float | 
     draft.lowest_sources.append(source if lowest_source is None else lowest_source)
 
 
-def _background(document: YamlDocument, spec: BackgroundSettings,
+def _background(document: ErrorSite, spec: BackgroundSettings,
                 loc: tuple[int | str, ...]) -> BackgroundDesign:
     """The checked parameters of a background segment."""
     needs = {"shifted_exponential": ("minimum", "mean"), "choice": ("values",)}[spec.distribution]
@@ -343,7 +378,7 @@ def _background(document: YamlDocument, spec: BackgroundSettings,
     return BackgroundDesign("shifted_exponential", spec.count, minimum=minimum, mean=mean)
 
 
-def _draft_vehicles(document: YamlDocument, draft: _LaneDraft) -> None:
+def _draft_vehicles(document: ErrorSite, draft: _LaneDraft) -> None:
     """Every vehicle's type, size and speed: its entry, else its segment, else the lane."""
     stream = draft.stream
     count = len(draft.gaps) + 1
@@ -380,7 +415,7 @@ def _draft_vehicles(document: YamlDocument, draft: _LaneDraft) -> None:
         draft.type_sources.append(type_source)
 
 
-def _check_speeds(document: YamlDocument, experiment: Experiment, draft: _LaneDraft,
+def _check_speeds(document: ErrorSite, experiment: Experiment, draft: _LaneDraft,
                   limit: float) -> None:
     """Every vehicle within its type's top speed and the lane's limit, and long enough in view."""
     lane = draft.crossing.name
@@ -424,13 +459,13 @@ class _Pair:
     offset: float
 
 
-def _check_pairs(document: YamlDocument, scenario: Scenario, spec: TrialSettings, index: int,
-                 drafts: dict[str, _LaneDraft]) -> list[_Pair]:
+def _check_pairs(document: ErrorSite, scenario: Scenario, spec: TrialSettings,
+                 base: tuple[int | str, ...], drafts: dict[str, _LaneDraft]) -> list[_Pair]:
     order = [crossing.name for crossing in scenario.crossings]
     pairs: list[_Pair] = []
     far_lanes: dict[str, int] = {}
     for number, pair in enumerate(spec.pairs):
-        loc = ("trials", index, "pairs", number)
+        loc = (*base, "pairs", number)
         for side in ("near", "far"):
             lane = getattr(pair, side)
             if lane not in drafts:
@@ -458,7 +493,7 @@ def _check_pairs(document: YamlDocument, scenario: Scenario, spec: TrialSettings
     return pairs
 
 
-def _pair_gap(document: YamlDocument, draft: _LaneDraft, given: int | None,
+def _pair_gap(document: ErrorSite, draft: _LaneDraft, given: int | None,
               loc: tuple[int | str, ...]) -> int:
     lane, count = draft.crossing.name, len(draft.gaps)
     if given is not None:
@@ -474,7 +509,7 @@ def _pair_gap(document: YamlDocument, draft: _LaneDraft, given: int | None,
     return targets[0]
 
 
-def _paired_lag(document: YamlDocument, near: StreamDesign, far: StreamDesign, pair: _Pair,
+def _paired_lag(document: ErrorSite, near: StreamDesign, far: StreamDesign, pair: _Pair,
                 loc: tuple[int | str, ...], whose: str) -> float:
     """The far lane's lag that opens its gap ``pair.offset`` after the near lane's.
 
@@ -496,7 +531,7 @@ def _paired_lag(document: YamlDocument, near: StreamDesign, far: StreamDesign, p
     return lag
 
 
-def _check_overlap(document: YamlDocument, draft: _LaneDraft, design: StreamDesign, whose: str) -> None:
+def _check_overlap(document: ErrorSite, draft: _LaneDraft, design: StreamDesign, whose: str) -> None:
     """No vehicle touches the one ahead, for the smallest gaps any draw can give and as drawn."""
     conflict = draft.crossing.conflict_lane_pos
     candidates = [(design, draft.gap_sources)]

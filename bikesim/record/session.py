@@ -1,13 +1,35 @@
-"""The append-only session log, ``session.jsonl``, one JSON object per line, fsynced."""
+"""The append-only session log, ``session.jsonl``, one JSON object per line, fsynced.
+
+Every record has ``event`` and ``wall_time`` (UTC, ISO 8601). ``bikesim run`` writes
+``session_start`` (experiment, participant, seed, plan and plan hash) when a session
+begins, ``session_resume`` each time a later run picks it up, ``trial_start`` and
+``trial_end`` around every trial, and ``trial_failed`` when a trial found unfinished is
+to be run again (see :mod:`bikesim.record.resume`).
+"""
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import orjson
+
+
+def fsync_folder(folder: Path) -> None:
+    """Make a folder's new or renamed entries durable (a no-op where folders cannot be opened)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some file systems refuse fsync on a folder; the entries are still written
+    finally:
+        os.close(fd)
 
 
 class SessionLog:
@@ -16,10 +38,56 @@ class SessionLog:
     def __init__(self, path: Path) -> None:
         self.path = path
 
-    def append(self, event: str, **fields: Any) -> None:
+    def append(self, event: str, **fields: Any) -> dict[str, Any]:
+        """Append one record and fsync it before returning; returns the record."""
         record = {"event": event, "wall_time": datetime.now(UTC).isoformat(), **fields}
+        line = orjson.dumps(record) + b"\n"
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        created = not self.path.exists()
         with open(self.path, "ab") as stream:
-            stream.write(orjson.dumps(record) + b"\n")
+            # A power cut can leave the last line cut short; start on a line of our own
+            # so that every record written after it still reads as JSON.
+            if not created and stream.tell() > 0 and not _ends_with_newline(self.path):
+                line = b"\n" + line
+            stream.write(line)
             stream.flush()
             os.fsync(stream.fileno())
+        if created:
+            fsync_folder(self.path.parent)
+        return record
+
+
+def _ends_with_newline(path: Path) -> bool:
+    with open(path, "rb") as stream:
+        stream.seek(-1, os.SEEK_END)
+        return stream.read(1) == b"\n"
+
+
+@dataclass(frozen=True)
+class SessionRecords:
+    """A session log read back: its records in order, and the line numbers (1-based) of any
+    line that is not a JSON object (a write cut short by a power cut)."""
+
+    records: tuple[dict[str, Any], ...]
+    damaged_lines: tuple[int, ...]
+
+
+def read_session_log(path: Path) -> SessionRecords:
+    """Every record of ``path`` (none if it does not exist), skipping damaged lines."""
+    if not path.is_file():
+        return SessionRecords((), ())
+    records: list[dict[str, Any]] = []
+    damaged: list[int] = []
+    for number, line in enumerate(path.read_bytes().split(b"\n"), start=1):
+        if not line.strip():
+            continue
+        try:
+            record = orjson.loads(line)
+        except orjson.JSONDecodeError:
+            damaged.append(number)
+            continue
+        if isinstance(record, dict) and isinstance(record.get("event"), str):
+            records.append(record)
+        else:
+            damaged.append(number)
+    return SessionRecords(tuple(records), tuple(damaged))

@@ -52,19 +52,6 @@ def test_run_writes_one_file_per_trial_and_review_reads_the_same_measures_back(t
         row[1] for row in run_rows]
 
 
-def test_run_never_overwrites_a_participants_trials(tmp_path: Path) -> None:
-    out = tmp_path / "runs"
-    first = run_cli("run", DEMO, "--out", out, cwd=tmp_path)
-    assert first.returncode == 0, first.stderr
-    before = {p.name: p.stat().st_mtime_ns for p in (out / "demo" / "P01").iterdir()}
-    again = run_cli("run", DEMO, "--out", out, cwd=tmp_path)
-    assert again.returncode == 2
-    assert len(again.stderr.strip().splitlines()) == 1
-    assert "never overwrites" in again.stderr
-    after = {p.name: p.stat().st_mtime_ns for p in (out / "demo" / "P01").iterdir()}
-    assert after == before
-
-
 def test_two_runs_of_the_same_experiment_write_identical_messages(tmp_path: Path) -> None:
     """Determinism across processes: topic, log_time and data of every message."""
     for name in ("first", "second"):

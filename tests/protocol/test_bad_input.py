@@ -1,7 +1,8 @@
 """Bad input reaches the user as ONE line on stderr, exit code 2, no traceback, no output.
 
 Every bad experiment is experiments/demo.yaml with one text edit, written into
-``tmp_path``; expected line numbers are computed from the text that was written.
+``tmp_path``; expected line and column numbers are computed from the text that was
+written.
 """
 
 from __future__ import annotations
@@ -28,6 +29,15 @@ def line_with(text: str, marker: str) -> int:
     hits = [number for number, line in enumerate(text.splitlines(), start=1) if marker in line]
     assert len(hits) == 1, f"{marker!r} must be on exactly one line, found {hits}"
     return hits[0]
+
+
+def place(text: str, marker: str, at: str | None = None) -> str:
+    """``line:column`` (from 1) of ``at`` on the one line of ``text`` that contains ``marker``."""
+    line = line_with(text, marker)
+    source = text.splitlines()[line - 1]
+    at = marker if at is None else at
+    assert source.count(at) == 1, f"{at!r} must occur once on line {line}: {source!r}"
+    return f"{line}:{source.index(at) + 1}"
 
 
 def demo_copy(scenario: Path | str = TWO_LANE_STREET) -> str:
@@ -68,6 +78,8 @@ class BadEdit:
     field: str | None  # dotted field path, None for YAML syntax errors
     value: str | None  # the bad value as it appears in the message
     problem: str  # a piece of the explanation
+    at: str  # text on that line where the error's column is: a bad scalar, else its key
+    more: int = 0  # further problems counted: a misspelt required key is also a missing one
 
 
 TRIAL0_NEAR = "      near: {lag: 2.0, gaps: [1.5, 2.5, 4.0, 2.0], speed: 11.2}"
@@ -76,43 +88,48 @@ TRIAL1_FAR = "      far: {lag: 3.0, gaps: [1.5, 8.0], speed: 15.6}"
 BAD_EDITS = {
     "yaml-syntax-error": BadEdit(
         "  critical_gap: 3.5        # s", "  critical_gap: 3.5: 4     # s", "critical_gap: 3.5: 4",
-        None, None, "YAML syntax error"),
+        None, None, "YAML syntax error: mapping values are not allowed here", ": 4"),
     "yaml-tab-indent": BadEdit(
         "  pedal_torque: 40.0", "\tpedal_torque: 40.0", "\tpedal_torque", None, None,
-        "YAML syntax error"),
+        "a tab indents this line; YAML indents with spaces only", "\t"),
     "unknown-top-level-key": BadEdit(
         "seed: 20041243\n", "seed: 20041243\nsede: 1\n", "sede: 1", "sede", None,
-        "unknown key; allowed keys: name, description, seed"),
+        "unknown key 'sede'; did you mean 'seed'? allowed keys: name, description, seed", "sede"),
     "unknown-nested-key": BadEdit(
         "\nrider:\n", "\n  colour: red\nrider:\n", "colour: red", "bicycle.colour", None,
-        "unknown key; allowed keys: preset"),
+        "unknown key 'colour'; allowed keys: preset", "colour"),
     "unknown-lane-stream-key": BadEdit(
         TRIAL0_NEAR, TRIAL0_NEAR[:-1] + ", colour: red}", "colour: red",
-        "trials[0].lanes.near.colour", None, "unknown key; allowed keys: lag, gaps, speed"),
+        "trials[0].lanes.near.colour", None, "unknown key 'colour'; allowed keys: lag, gaps, speed",
+        "colour"),
+    "near-miss-rider-key": BadEdit(
+        "  critical_gap: 3.5 ", "  critcal_gap: 3.5 ", "critcal_gap", "rider.critcal_gap", None,
+        "unknown key 'critcal_gap'; did you mean 'critical_gap'? allowed keys: model, period",
+        "critcal_gap", more=1),
     "wrong-type-int": BadEdit(
-        "seed: 20041243", "seed: many", "seed: many", "seed", "'many'", "valid integer"),
+        "seed: 20041243", "seed: many", "seed: many", "seed", "'many'", "valid integer", "many"),
     "wrong-type-float": BadEdit(
         "  rider_mass: 40.0", "  rider_mass: heavy", "rider_mass: heavy", "bicycle.rider_mass",
-        "'heavy'", "valid number"),
+        "'heavy'", "valid number", "heavy"),
     "wrong-type-list": BadEdit(
         TRIAL1_FAR, TRIAL1_FAR.replace("[1.5, 8.0]", "lots"), "gaps: lots",
-        "trials[1].lanes.far.gaps", "'lots'", "valid list"),
+        "trials[1].lanes.far.gaps", "'lots'", "valid list", "lots"),
     "wrong-literal": BadEdit(
         "  preset: Hank24in", "  preset: Hank99in", "preset: Hank99in", "bicycle.preset",
-        "'Hank99in'", "Hank20in"),
+        "'Hank99in'", "Hank20in", "Hank99in"),
     "negative-gap": BadEdit(
         TRIAL0_NEAR, TRIAL0_NEAR.replace("4.0", "-4.0"), "gaps: [1.5, 2.5, -4.0",
-        "trials[0].lanes.near.gaps[2]", "-4.0", "greater than 0"),
+        "trials[0].lanes.near.gaps[2]", "-4.0", "greater than 0", "-4.0"),
     "zero-speed": BadEdit(
         TRIAL1_FAR, TRIAL1_FAR.replace("speed: 15.6", "speed: 0"), "gaps: [1.5, 8.0], speed: 0",
-        "trials[1].lanes.far.speed", "0", "greater than 0"),
+        "trials[1].lanes.far.speed", "0", "greater than 0", "0}"),
     "overlapping-vehicles": BadEdit(
         TRIAL0_NEAR,
         "      near: {lag: 2.0, gaps: [1.5, 2.5, 0.2, 2.0], speed: 20, gap_definition: front_to_front}",
-        "gaps: [1.5, 2.5, 0.2", "trials[0].lanes.near.gaps[2]", "0.2", "vehicles would overlap"),
+        "gaps: [1.5, 2.5, 0.2", "trials[0].lanes.near.gaps[2]", "0.2", "vehicles would overlap", "0.2"),
     "unknown-lane": BadEdit(
         "      far: {lag: 4.0,", "      middle: {lag: 4.0,", "middle: {lag: 4.0",
-        "trials[0].lanes.middle", "'middle'", "no such lane in scenario two-lane-street"),
+        "trials[0].lanes.middle", "'middle'", "no such lane in scenario two-lane-street", "middle"),
 }
 
 
@@ -121,7 +138,7 @@ def test_bad_experiment_is_one_line(case: BadEdit, tmp_path: Path) -> None:
     text = replace_once(demo_copy(), case.old, case.new)
     file = tmp_path / "bad.yaml"
     file.write_text(text, encoding="utf-8")
-    expected = [f"{file}:{line_with(text, case.marker)}: ", case.problem]
+    expected = [f"{file}:{place(text, case.marker, case.at)}: ", case.problem]
     if case.field is not None:
         expected.append(f": {case.field}: ")
     if case.value is not None:
@@ -129,7 +146,10 @@ def test_bad_experiment_is_one_line(case: BadEdit, tmp_path: Path) -> None:
     for command, result in run_and_validate(file, tmp_path):
         line = assert_one_line_error(result, *expected)
         assert line.startswith("bikesim: error: "), (command, line)
-        assert "more problems" not in line, "one edit must give one problem"
+        if case.more:
+            assert line.endswith(f" (and {case.more} more problems)"), line
+        else:
+            assert "more problems" not in line, "one edit must give one problem"
 
 
 @pytest.mark.parametrize("kind", ["missing", "folder"])
@@ -149,9 +169,9 @@ def test_scenario_folder_that_does_not_exist(scenario: str, tmp_path: Path) -> N
     text = demo_copy(where)
     file = tmp_path / "bad.yaml"
     file.write_text(text, encoding="utf-8")
-    line = line_with(text, "  scenario: ")
+    at = place(text, "  scenario: ", where)
     for _command, result in run_and_validate(file, tmp_path):
-        assert_one_line_error(result, f"{file}:{line}: ", ": traffic.scenario: ", f"'{where}'",
+        assert_one_line_error(result, f"{file}:{at}: ", ": traffic.scenario: ", f"'{where}'",
                               "no such scenario folder")
 
 

@@ -24,7 +24,7 @@ from bikesim.record.mcap import read_trial
 from bikesim.sim.trial import trial_seed
 from bikesim.traffic.streams import VEHICLE_TYPES, StreamDesign
 from tests.conftest import ROOT, TWO_LANE_STREET, run_cli
-from tests.protocol.test_bad_input import assert_one_line_error, run_and_validate
+from tests.protocol.test_bad_input import assert_one_line_error, place, run_and_validate
 
 EXAMPLE = ROOT / "experiments" / "embedded-and-rolling.yaml"
 CAR = VEHICLE_TYPES["car"]
@@ -50,13 +50,6 @@ def write(tmp_path: Path, text: str, name: str = "specs.yaml") -> Path:
     path = tmp_path / name
     path.write_text(text, encoding="utf-8")
     return path
-
-
-def line_with(text: str, marker: str) -> int:
-    """1-based number of the one line of ``text`` that contains ``marker``."""
-    hits = [number for number, line in enumerate(text.splitlines(), start=1) if marker in line]
-    assert len(hits) == 1, f"{marker!r} must be on exactly one line, found {hits}"
-    return hits[0]
 
 
 @pytest.fixture
@@ -86,6 +79,8 @@ class Bad:
     problem: str
     pairs: str = ""
     fast: bool = False  # on the 40 m/s street
+    at: str | None = None  # where on that line the column is (a bad scalar, else the key or
+    # the list item of the nearest existing entry); None: at the marker
 
 
 def near_segments(*segments: str, extra: str = "") -> str:
@@ -116,150 +111,152 @@ BAD = {
     "unknown-vehicle-type-of-one-vehicle": Bad(
         "      near: {lag: 2.0, gaps: [2.0], speed: 11.2, vehicles: [{}, {vehicle: tank}]}\n" + FAR,
         "vehicle: tank", "trials[0].lanes.near.vehicles[1].vehicle", "'tank'",
-        "Input should be 'car', 'van', 'truck', 'bus' or 'motorcycle'"),
+        "Input should be 'car', 'van', 'truck', 'bus' or 'motorcycle'", at="tank"),
     "unknown-vehicle-type-of-a-segment": Bad(
         near_segments("{gaps: [2.0], vehicle: lorry}"), "vehicle: lorry",
         "trials[0].lanes.near.segments[0].vehicle", "'lorry'",
-        "Input should be 'car', 'van', 'truck', 'bus' or 'motorcycle'"),
+        "Input should be 'car', 'van', 'truck', 'bus' or 'motorcycle'", at="lorry"),
     "bus-faster-than-a-bus": Bad(
         "      near: {lag: 2.0, gaps: [2.0], speed: 25.0, vehicles: [{}, {vehicle: bus, speed: 30.0}]}\n"
         + FAR, "vehicle: bus", "trials[0].lanes.near.vehicles[1].speed", "30.0",
         "vehicle 1, a bus, would drive at 30 m/s: allowed at most 27.78 m/s (100 km/h, SUMO's "
-        "default top speed for a bus)", fast=True),
+        "default top speed for a bus)", fast=True, at="30.0"),
     "a-bus-at-the-lane-speed": Bad(
         # The type is set more specifically than the speed, so the error points at the type.
         "      near: {lag: 2.0, gaps: [2.0], speed: 30.0, vehicles: [{}, {vehicle: bus}]}\n" + FAR,
         "vehicle: bus", "trials[0].lanes.near.vehicles[1].vehicle", "'bus'",
         "vehicle 1, a bus, would drive at 30 m/s: allowed at most 27.78 m/s (100 km/h, SUMO's "
-        "default top speed for a bus)", fast=True),
+        "default top speed for a bus)", fast=True, at="bus"),
     "trucks-of-a-segment-too-fast": Bad(
         "      near:\n        lag: 2.0\n        speed: 25.0\n        segments:\n"
         "          - {gaps: [2.0], vehicle: truck, speed: 38.0}\n" + FAR,
         "vehicle: truck", "trials[0].lanes.near.segments[0].speed", "38.0",
         "vehicle 1, a truck, would drive at 38 m/s: allowed at most 36.11 m/s (130 km/h, SUMO's "
-        "default top speed for a truck)", fast=True),
+        "default top speed for a truck)", fast=True, at="38.0"),
     "above-the-lane-speed-limit": Bad(
         near_segments("{gaps: [2.0, 2.0], speed: 22.0}"), "speed: 22.0",
         "trials[0].lanes.near.segments[0].speed", "22.0",
         "vehicle 1 would drive at 22 m/s, above the speed limit of lane near: allowed at most "
-        "20 m/s (the limit in the scenario's network)"),
+        "20 m/s (the limit in the scenario's network)", at="22.0"),
     "headway-shorter-than-a-bus": Bad(
         "      near: {lag: 2.0, gaps: [1.0, 2.0], speed: 11.2, gap_definition: front_to_front, "
         "vehicles: [{vehicle: bus}, {}, {}]}\n" + FAR, "gaps: [1.0, 2.0]",
         "trials[0].lanes.near.gaps[0]", "1.0",
         f"vehicles would overlap: vehicle 1 (car at 11.2 m/s) is too close behind vehicle 0 (bus, "
         f"12 m at 11.2 m/s), after a headway of 1 s; allowed: a headway of more than "
-        f"{BUS_OCCUPANCY:.3f} s"),
+        f"{BUS_OCCUPANCY:.3f} s", at="1.0, 2.0"),
     "faster-follower-catches-up": Bad(
         "      near: {lag: 2.0, gaps: [0.5], speed: 8.0, vehicles: [{}, {speed: 16.0}]}\n" + FAR,
         "gaps: [0.5]", "trials[0].lanes.near.gaps[0]", "0.5",
         f"vehicles would overlap: vehicle 1 (car at 16 m/s) catches up with vehicle 0 (car, 5 m at "
         f"8 m/s) before its rear is 30 m past the conflict point, after a gap of 0.5 s; allowed: a "
-        f"gap of more than {CATCH_UP:.3f} s"),
+        f"gap of more than {CATCH_UP:.3f} s", at="0.5"),
     "faster-leader-not-yet-past": Bad(
         "      near: {lag: 1.0, gaps: [0.5], speed: 16.0, vehicles: [{}, {speed: 8.0}]}\n" + FAR,
         "gaps: [0.5]", "trials[0].lanes.near.gaps[0]", "0.5",
         f"vehicles would overlap: vehicle 1 (car at 8 m/s) is inserted {8.0 * SLOW_ARRIVES:.1f} m "
         f"before the conflict point, where the faster vehicle 0 (car, 5 m at 16 m/s) has not yet "
-        f"passed, after a gap of 0.5 s; allowed: a gap of more than {SLOW_NEEDS:.3f} s"),
+        f"passed, after a gap of 0.5 s; allowed: a gap of more than {SLOW_NEEDS:.3f} s", at="0.5"),
     "background-that-can-overlap": Bad(
         near_segments("background: {distribution: choice, values: [0.3, 2.0], count: 3}",
                       extra="        gap_definition: front_to_front\n"),
         "values: [0.3, 2.0]", "trials[0].lanes.near.segments[0].background.values", "[0.3, 2.0]",
         f"vehicles would overlap: vehicle 1 (car at 11.2 m/s) is too close behind vehicle 0 (car, "
         f"5 m at 11.2 m/s), after a headway of 0.3 s (the smallest the distribution can draw); "
-        f"allowed: a headway of more than {CAR_OCCUPANCY:.3f} s"),
+        f"allowed: a headway of more than {CAR_OCCUPANCY:.3f} s", at="values"),
     "minimum-not-below-mean": Bad(
         near_segments("background: {distribution: shifted_exponential, minimum: 2.5, mean: 2.0, "
                       "count: 4}"), "minimum: 2.5", "trials[0].lanes.near.segments[0].background.minimum",
         "2.5", "must be less than the mean 2 s: the gaps are the minimum plus an exponential whose "
-        "mean is mean − minimum"),
+        "mean is mean − minimum", at="2.5"),
     "count-zero": Bad(
         near_segments("background: {distribution: choice, values: [2.0], count: 0}"), "count: 0",
         "trials[0].lanes.near.segments[0].background.count", "0",
-        "Input should be greater than or equal to 1"),
+        "Input should be greater than or equal to 1", at="0}"),
     "empty-set": Bad(
         near_segments("background: {distribution: choice, values: [], count: 3}"), "values: []",
         "trials[0].lanes.near.segments[0].background.values", "[]",
-        "List should have at least 1 item after validation, not 0"),
+        "List should have at least 1 item after validation, not 0", at="values"),
     "exponential-without-mean": Bad(
         near_segments("background: {distribution: shifted_exponential, minimum: 1.0, count: 3}"),
         "minimum: 1.0", "trials[0].lanes.near.segments[0].background.mean", None,
-        "required field is missing: distribution shifted_exponential needs minimum and mean"),
+        "required field is missing: distribution shifted_exponential needs minimum and mean",
+        at="background"),
     "choice-with-a-mean": Bad(
         near_segments("background: {distribution: choice, values: [2.0], mean: 2.0, count: 3}"),
         "mean: 2.0", "trials[0].lanes.near.segments[0].background.mean", "2.0",
-        "not used by distribution choice; it takes count and values"),
+        "not used by distribution choice; it takes count and values", at="2.0, count"),
     "unknown-distribution": Bad(
         near_segments("background: {distribution: normal, mean: 2.0, count: 3}"),
         "distribution: normal", "trials[0].lanes.near.segments[0].background.distribution",
-        "'normal'", "Input should be 'shifted_exponential' or 'choice'"),
+        "'normal'", "Input should be 'shifted_exponential' or 'choice'", at="normal"),
     "segment-of-two-kinds": Bad(
         near_segments("{gaps: [2.0], target: {gap: 5.0, filler: 1.5, before: 1, after: 1}}"),
         "target: {gap", "trials[0].lanes.near.segments[0]", None,
-        "a segment is exactly one of gaps, target or background; this one has gaps and target"),
+        "a segment is exactly one of gaps, target or background; this one has gaps and target", at="{gaps"),
     "segment-of-no-kind": Bad(
         near_segments("{speed: 11.2}"), "- {speed: 11.2}", "trials[0].lanes.near.segments[0]", None,
-        "a segment is exactly one of gaps, target or background; this one has none"),
+        "a segment is exactly one of gaps, target or background; this one has none", at="{speed"),
     "gaps-and-segments": Bad(
         "      near: {lag: 2.0, gaps: [2.0], speed: 11.2, segments: [{gaps: [2.0]}]}\n" + FAR,
         "segments: [{gaps", "trials[0].lanes.near.segments", None,
-        "give the stream after the lag either as gaps or as segments, not both"),
+        "give the stream after the lag either as gaps or as segments, not both", at="segments"),
     "filler-not-smaller-than-target": Bad(
         near_segments("target: {gap: 2.0, filler: 2.5, before: 1, after: 1}"), "filler: 2.5",
         "trials[0].lanes.near.segments[0].target.filler", "2.5",
-        "filler gaps must be shorter than the target gap of 2 s, so that only the target can be taken"),
+        "filler gaps must be shorter than the target gap of 2 s, so that only the target can be taken",
+        at="2.5"),
     "one-vehicle-short": Bad(
         "      near: {lag: 2.0, gaps: [2.0, 2.0], speed: 11.2, vehicles: [{}, {}]}\n" + FAR,
         "vehicles: [{}, {}]", "trials[0].lanes.near.vehicles", None,
         "has 2 entries but the stream has 3 vehicles (the first arriving at the lag, then one "
-        "closing each of its 2 gaps)"),
+        "closing each of its 2 gaps)", at="vehicles"),
     "pair-with-an-unknown-lane": Bad(
         TARGETS, "far: middle", "trials[0].pairs[0].far", "'middle'",
         "no such lane in scenario two-lane-street; its lanes are near, far",
-        pairs="      - {kind: aligned, near: near, far: middle}\n"),
+        pairs="      - {kind: aligned, near: near, far: middle}\n", at="middle"),
     "pair-crossed-backwards": Bad(
         TARGETS, "near: far", "trials[0].pairs[0].far", "'near'",
         "must be a lane the rider crosses after lane far; the crossing order is near, far",
-        pairs="      - {kind: aligned, near: far, far: near}\n"),
+        pairs="      - {kind: aligned, near: far, far: near}\n", at="near}"),
     "aligned-pair-with-an-offset": Bad(
         TARGETS, "offset: 1.0", "trials[0].pairs[0].offset", "1.0",
         "an aligned pair opens both gaps together; leave the offset out, or make the pair rolling",
-        pairs="      - {kind: aligned, near: near, far: far, offset: 1.0}\n"),
+        pairs="      - {kind: aligned, near: near, far: far, offset: 1.0}\n", at="1.0"),
     "rolling-pair-without-an-offset": Bad(
         TARGETS, "kind: rolling", "trials[0].pairs[0].offset", None,
         "a rolling pair needs the offset [s] by which the far lane's gap opens later; allowed: more "
-        "than 0", pairs="      - {kind: rolling, near: near, far: far}\n"),
+        "than 0", pairs="      - {kind: rolling, near: near, far: far}\n", at="{kind"),
     "two-pairs-set-one-lag": Bad(
         TARGETS, "offset: 1.0", "trials[0].pairs[1].far", "'far'",
         "lane far is already the far lane of pair 0; only one pair can set a lane's lag",
         pairs="      - {kind: aligned, near: near, far: far}\n"
-              "      - {kind: rolling, near: near, far: far, offset: 1.0}\n"),
+              "      - {kind: rolling, near: near, far: far, offset: 1.0}\n", at="far, offset"),
     "pair-gap-out-of-range": Bad(
         TARGETS, "near_gap: 3", "trials[0].pairs[0].near_gap", "3",
         "lane near has 3 gaps, numbered 0 to 2",
-        pairs="      - {kind: aligned, near: near, near_gap: 3, far: far}\n"),
+        pairs="      - {kind: aligned, near: near, near_gap: 3, far: far}\n", at="3,"),
     "pair-without-a-target": Bad(
         "      near: {lag: 2.0, gaps: [2.0, 5.0], speed: 11.2}\n"
         "      far:\n        speed: 11.2\n        segments:\n"
         "          - target: {gap: 5.0, filler: 1.5, before: 1, after: 1}\n",
         "kind: aligned", "trials[0].pairs[0].near_gap", None,
         "required field is missing: lane near has no target segment, so say which of its gaps "
-        "(from 0) the pair uses", pairs="      - {kind: aligned, near: near, far: far}\n"),
+        "(from 0) the pair uses", pairs="      - {kind: aligned, near: near, far: far}\n", at="{kind"),
     "far-lane-with-its-own-lag": Bad(
         TARGETS.replace("      far:\n        speed: 11.2\n", "      far:\n        lag: 3.0\n"
                         "        speed: 11.2\n"), "lag: 3.0", "trials[0].lanes.far.lag", "3.0",
         "set by pair 0 of this trial (aligned); leave it out",
-        pairs="      - {kind: aligned, near: near, far: far}\n"),
+        pairs="      - {kind: aligned, near: near, far: far}\n", at="3.0"),
     "lane-without-a-lag": Bad(
         "      near: {gaps: [2.0], speed: 11.2}\n" + FAR, "near: {gaps", "trials[0].lanes.near.lag",
-        None, "required field is missing (only the far lane of a pair leaves it out)"),
+        None, "required field is missing (only the far lane of a pair leaves it out)", at="near"),
 }
 
 
 def expected_line(file: Path, text: str, case: Bad) -> str:
     value = "" if case.value is None else f"{case.value}: "
-    return f"{file}:{line_with(text, case.marker)}: {case.field}: {value}{case.problem}"
+    return f"{file}:{place(text, case.marker, case.at)}: {case.field}: {value}{case.problem}"
 
 
 @pytest.mark.parametrize("case", BAD.values(), ids=BAD.keys())
@@ -293,7 +290,7 @@ def test_a_pair_whose_far_lane_would_start_before_the_trial(tmp_path: Path) -> N
     near_opens = 0.5 + CAR_OCCUPANCY
     far_opens = 4 * (1.5 + CAR_OCCUPANCY) + CAR_OCCUPANCY
     assert str(caught.value) == (
-        f"{file}:{line_with(text, 'kind: aligned')}: trials[0].pairs[0]: lane far would have to start "
+        f"{file}:{place(text, 'kind: aligned', '{kind')}: trials[0].pairs[0]: lane far would have to start "
         f"{far_opens - near_opens:.3f} s before the trial: its gap 4 opens {far_opens:.3f} s after its "
         f"first vehicle arrives, but lane near's gap 0 opens at {near_opens:.3f} s; lengthen lane "
         f"near's lag or shorten lane far's stream before gap 4")

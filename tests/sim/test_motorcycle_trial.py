@@ -187,8 +187,8 @@ def test_the_replay_places_the_motorcycles_footprint(demo: LoadedExperiment,
     trial = read_trial(demo_trial.path, topics=["/tf", "/bike/state"])
     state = dict(trial.topic("/bike/state"))
     transforms = trial.topic("/tf")
-    assert len(transforms) > 100
-    for stamp, message in transforms[::20]:
+    assert len(transforms) > 50  # at the 25 Hz scene rate while it moves
+    for stamp, message in transforms[::5]:
         front = state[stamp]
         translation = message["transforms"][0]["translation"]
         assert translation["x"] == pytest.approx(front["x"] - half * math.cos(front["heading"]), abs=1e-9)
@@ -224,7 +224,7 @@ def test_a_motorcycle_that_meets_a_car_collides_with_it(tmp_path: Path) -> None:
     path = motorcycle_file(
         tmp_path, rider="critical_gap: 1.0, reaction_time: 0.0, cruise_speed: 6.0",
         lanes=f"""      near: {{lag: {lag}, gaps: [3.0], speed: {speed}}}
-      far: {{lag: 20.0, gaps: [], speed: {speed}}}""", traffic=", on_collision: log")
+      far: {{lag: 20.0, gaps: [], speed: {speed}}}""", traffic=", on_collision: log, witness: true")
     loaded = load_experiment(path)
     result = run_trial(loaded, loaded.trials[0], "P01", tmp_path / "trial-001.mcap")
     assert result.error is None
@@ -303,53 +303,57 @@ MOTORCYCLE_BLOCK = DEMO_TEXT[DEMO_TEXT.index("motorcycle:\n"):DEMO_TEXT.index("r
 RIDER_BLOCK = DEMO_TEXT[DEMO_TEXT.index("rider:\n"):DEMO_TEXT.index("participants:")]
 RIDER_MODEL = "  model: motorcycle_critical_gap\n"
 
+# (old, new, marker: text on the error's line, field, problem, at: where on that line the column
+# is: the bad scalar, else the key of the entry)
 BAD = {
     "both-sections": (
         "motorcycle:\n", "bicycle: {preset: Hank24in}\nmotorcycle:\n", "motorcycle:",
-        "motorcycle", "give either a bicycle or a motorcycle section, not both"),
+        "motorcycle", "give either a bicycle or a motorcycle section, not both", "motorcycle"),
     "no-motorcycle-for-its-rider": (
         MOTORCYCLE_BLOCK, "", "model: motorcycle_critical_gap", "rider.model",
-        "this rider rides a motorcycle: the experiment needs a motorcycle section"),
+        "this rider rides a motorcycle: the experiment needs a motorcycle section",
+        "motorcycle_critical_gap"),
     "bicycle-for-the-motorcyclist": (
         MOTORCYCLE_BLOCK, "bicycle: {preset: Hank24in}\n", "model: motorcycle_critical_gap",
-        "rider.model", "this rider rides a motorcycle"),
+        "rider.model", "this rider rides a motorcycle", "motorcycle_critical_gap"),
     "pedalling-rider-on-a-motorcycle": (
         RIDER_BLOCK, "rider: {critical_gap: 3.5, pedal_torque: 40.0}\n", "motorcycle:", "motorcycle",
         "the rider model critical_gap pedals a bicycle; a motorcycle needs rider.model "
-        "motorcycle_critical_gap"),
+        "motorcycle_critical_gap", "motorcycle"),
     "unknown-longitudinal-preset": (
         "longitudinal_preset: YamahaRD125", "longitudinal_preset: YamahaR1",
-        "longitudinal_preset", "motorcycle.longitudinal_preset", "Input should be 'YamahaRD125'"),
+        "longitudinal_preset", "motorcycle.longitudinal_preset", "Input should be 'YamahaRD125'", "YamahaR1"),
     "unknown-lateral-preset": (
         "lateral_preset: Sharp1971", "lateral_preset: Cossalter2002", "lateral_preset",
-        "motorcycle.lateral_preset", "Input should be 'Sharp1971'"),
+        "motorcycle.lateral_preset", "Input should be 'Sharp1971'", "Cossalter2002"),
     "negative-mass-override": (
         "  large_lean: true\n", "  large_lean: true\n  longitudinal_overrides: {rider_mass: -80}\n",
-        "longitudinal_overrides", "motorcycle.longitudinal_overrides.rider_mass", "must be >= 0"),
+        "longitudinal_overrides", "motorcycle.longitudinal_overrides.rider_mass", "must be >= 0", "-80"),
     "unknown-lateral-override": (
         "  large_lean: true\n", "  large_lean: true\n  lateral_overrides: {wheelbase: 1.4}\n",
         "lateral_overrides", "motorcycle.lateral_overrides.wheelbase",
-        "unknown parameter; allowed: Cf1, Cf2"),
+        "unknown parameter; allowed: Cf1, Cf2", "1.4"),
     "bad-gear-ratios-override": (
         "  large_lean: true\n", "  large_lean: true\n  longitudinal_overrides: {gear_ratios: [30, 0]}\n",
-        "longitudinal_overrides", "motorcycle.longitudinal_overrides.gear_ratios", "must all be > 0"),
+        "longitudinal_overrides", "motorcycle.longitudinal_overrides.gear_ratios", "must all be > 0",
+        "gear_ratios"),
     "geometry-longer-than-a-motorcycle": (
         "  large_lean: true\n", "  large_lean: true\n  lateral_overrides: {b: 1.0, a: 4.0}\n",
         "lateral_overrides", "motorcycle.lateral_overrides",
-        "the lateral geometry gives a footprint of"),
+        "the lateral geometry gives a footprint of", "lateral_overrides"),
     "footprint-shorter-than-the-rear-frame": (
         "  large_lean: true\n", "  large_lean: true\n  length: 0.7\n", "length: 0.7",
-        "motorcycle.length", "must put the front ahead of the rear frame's centre of mass"),
+        "motorcycle.length", "must put the front ahead of the rear frame's centre of mass", "0.7"),
     "unknown-rider-model": (
         RIDER_MODEL, "  model: moped\n", "model: moped", "rider.model",
-        "must be critical_gap (pedals a bicycle) or motorcycle_critical_gap"),
+        "must be critical_gap (pedals a bicycle) or motorcycle_critical_gap", "moped"),
 }
 
 
 @pytest.mark.parametrize("case", BAD.values(), ids=BAD.keys())
-def test_bad_motorcycle_experiment_is_one_line(case: tuple[str, str, str, str, str],
+def test_bad_motorcycle_experiment_is_one_line(case: tuple[str, str, str, str, str, str],
                                                tmp_path: Path) -> None:
-    old, new, marker, field, problem = case
+    old, new, marker, field, problem, at = case
     file, text = demo_edit(tmp_path, old, new)
     out = tmp_path / "out"
     for result in (run_cli("validate", file, cwd=tmp_path),
@@ -358,7 +362,10 @@ def test_bad_motorcycle_experiment_is_one_line(case: tuple[str, str, str, str, s
         assert "Traceback" not in result.stderr
         lines = result.stderr.strip().splitlines()
         assert len(lines) == 1, result.stderr
-        assert lines[0].startswith(f"bikesim: error: {file}:{line_with(text, marker)}: {field}: ")
+        line = line_with(text, marker)
+        source = text.splitlines()[line - 1]
+        assert source.count(at) == 1, (at, source)
+        assert lines[0].startswith(f"bikesim: error: {file}:{line}:{source.index(at) + 1}: {field}: ")
         assert problem in lines[0]
     assert not out.exists() and not (tmp_path / "runs").exists()
 

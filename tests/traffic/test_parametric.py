@@ -287,8 +287,10 @@ def test_bad_settings_are_one_line_naming_file_line_field_and_value(
     with pytest.raises(InputError) as caught:
         load_scenario(folder, cache_dir=tmp_path / "cache")
     error = caught.value
-    line = line_with(text, field.rsplit(".", 1)[-1] + ":")
-    assert str(error) == f"{folder / 'scenario.yaml'}:{line}: {field}: {value!r}: {problem}"
+    key = field.rsplit(".", 1)[-1] + ": "
+    line = line_with(text, key)
+    column = text.splitlines()[line - 1].index(key) + len(key) + 1  # the value, just after its key
+    assert str(error) == f"{folder / 'scenario.yaml'}:{line}:{column}: {field}: {value!r}: {problem}"
     assert not (tmp_path / "cache").exists(), "bad settings never reach netconvert"
 
 
@@ -297,20 +299,20 @@ def test_a_parametric_scenario_names_no_network_files_and_no_rider(tmp_path: Pat
     folder = write_scenario(tmp_path / "both", text)
     with pytest.raises(InputError) as caught:
         load_scenario(folder, cache_dir=tmp_path / "cache")
-    assert str(caught.value) == (f"{folder / 'scenario.yaml'}:{line_with(text, 'network:')}: network: give "
+    assert str(caught.value) == (f"{folder / 'scenario.yaml'}:{line_with(text, 'network:')}:1: network: give "
                                  "either network: (plain-XML files) or parametric: (a generated street), "
                                  "not both")
     text = DIVIDED + "rider: {start: [0, 0], heading_deg: 90}\n"
     folder = write_scenario(tmp_path / "rider", text)
     with pytest.raises(InputError) as caught:
         load_scenario(folder, cache_dir=tmp_path / "cache")
-    assert str(caught.value) == (f"{folder / 'scenario.yaml'}:{line_with(text, 'rider:')}: rider: a "
+    assert str(caught.value) == (f"{folder / 'scenario.yaml'}:{line_with(text, 'rider:')}:1: rider: a "
                                  "parametric street places the rider itself, 0.30 m before the near kerb "
                                  "at crossing_x; remove rider:")
     folder = write_scenario(tmp_path / "typo", DIVIDED.replace("parametric:", "parametric:\n  lane: 3"))
-    with pytest.raises(InputError, match=r"typo/scenario.yaml:\d+: parametric.lane: unknown key; allowed "
-                                         r"keys: directions, lanes_per_direction, lane_width, median_width, "
-                                         r"speed_limit, length, crossing_x$"):
+    with pytest.raises(InputError, match=r"typo/scenario.yaml:\d+:3: parametric.lane: unknown key 'lane'; "
+                                         r"allowed keys: directions, lanes_per_direction, lane_width, "
+                                         r"median_width, speed_limit, length, crossing_x$"):
         load_scenario(folder, cache_dir=tmp_path / "cache")
 
 
@@ -321,7 +323,7 @@ def test_every_lane_of_a_parametric_street_needs_a_name(tmp_path: Path) -> None:
     with pytest.raises(InputError) as caught:
         load_scenario(folder, cache_dir=tmp_path / "cache")
     message = str(caught.value)
-    assert message.startswith(f"{folder / 'scenario.yaml'}:{line_with(text, 'lanes:')}: lanes: every lane")
+    assert message.startswith(f"{folder / 'scenario.yaml'}:{line_with(text, 'lanes:')}:1: lanes: every lane")
     assert "every lane of the street needs a name; unnamed: westbound_0 (default names: near_1: " \
            "eastbound_0, near_2: eastbound_1, far_1: westbound_1, far_2: westbound_0)" in message
     assert "\n" not in message

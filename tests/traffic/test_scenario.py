@@ -84,8 +84,9 @@ trials:
     line = done.stderr.strip()
     assert "\n" not in line
     lanes_line = next(i for i, row in enumerate(text.splitlines(), 1) if row.strip().startswith("near:"))
-    assert line == (f"bikesim: error: {spec}:{lanes_line}: lanes.near: 'eastbound_0': the rider's "
-                    "path does not cross this lane ahead of the kerb")
+    column = text.splitlines()[lanes_line - 1].index("eastbound_0") + 1
+    assert line == (f"bikesim: error: {spec}:{lanes_line}:{column}: lanes.near: 'eastbound_0': the "
+                    "rider's path does not cross this lane ahead of the kerb")
 
 
 def test_positions_along_a_polyline_lane_follow_its_segments() -> None:
