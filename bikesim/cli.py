@@ -139,6 +139,7 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
         table = Table(*RESULT_COLUMNS, title=f"{experiment.name} — {who}"
                       + (f", session {session_plan.number}" if session_plan.number > 1 else ""))
         gaps = Table("trial", *GAP_COLUMNS, title="lags and gaps at the conflict points [s]")
+        ridden = loaded.for_participant(who)  # the participant's own bicycle and mass
         for plan in plans:
             if plan.index not in session_plan.to_run:
                 continue
@@ -148,7 +149,7 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
                                    "bikesim never overwrites a trial file")
             session.append("trial_start", trial=plan.index, file=path.name)
             stderr.print(f"trial {plan.index}/{len(plans)} …", highlight=False)
-            result = run_trial(loaded, plan, who, path, pace=pace)
+            result = run_trial(ridden, plan, who, path, pace=pace)
             session.append("trial_end", trial=plan.index, file=path.name,
                            outcome=result.summary["outcome"], reason=result.summary["reason"])
             table.add_row(*result_row(plan.index, result.summary))
