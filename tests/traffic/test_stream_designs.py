@@ -69,18 +69,11 @@ def experiment(folder: Path, trials: Sequence[dict[str, Any]], participants: Seq
 
 
 def assert_each_vehicle_exact(designs: Sequence[StreamDesign], achieved: Achieved) -> float:
-    """Every arrival, pass and gap within 1 ms, each vehicle timed with its own length and speed."""
-    worst = 0.0
+    """Every arrival, pass and gap within 1 ms (``assert_exact``, which times each vehicle
+    with its own length and speed), and each body's own length / speed to pass."""
+    worst = assert_exact(designs, achieved)
     for design in designs:
         measured = achieved[design.lane]
-        for designed, got in zip(design.arrivals(), measured["arrive"], strict=True):
-            worst = max(worst, abs(got - designed))
-        for designed, got in zip(design.passes(), measured["pass"], strict=True):
-            worst = max(worst, abs(got - designed))
-        lead = measured["pass"] if design.gap_definition == "rear_to_front" else measured["arrive"]
-        for i, gap in enumerate(design.gaps):
-            worst = max(worst, abs(measured["arrive"][i + 1] - lead[i] - gap))
-        # Each body takes its own length / speed to pass, measured in SUMO.
         for vehicle, arrive, passes in zip(design.fleet(), measured["arrive"], measured["pass"],
                                            strict=True):
             worst = max(worst, abs(passes - arrive - vehicle.length / vehicle.speed))
@@ -91,10 +84,6 @@ def assert_each_vehicle_exact(designs: Sequence[StreamDesign], achieved: Achieve
 def run_exact(street: Scenario, designs: Sequence[StreamDesign]) -> Achieved:
     achieved = run_streams(street, designs)
     assert_each_vehicle_exact(designs, achieved)
-    # The shared check of the plain streams applies where every vehicle is alike.
-    alike = [design for design in designs if not design.vehicles]
-    if alike:
-        assert_exact(alike, achieved)
     return achieved
 
 
