@@ -7,6 +7,7 @@ input) or 1 (failure while running), without a traceback unless ``--debug``.
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
@@ -169,6 +170,198 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
         stdout.print(table)
         stdout.print(gaps)
         stdout.print(f"trial files: {folder}")
+
+
+@app.command()
+def batch(
+    file: Annotated[Path, typer.Argument(help="Experiment YAML file with a population.")],
+    participants: Annotated[int, typer.Option(
+        help="How many synthetic participants to draw from the experiment's population.")],
+    workers: Annotated[int, typer.Option(
+        help="Local worker processes (one libsumo each); ignored with --scheduler.")] = 1,
+    scheduler: Annotated[str | None, typer.Option(
+        help="A Dask scheduler, tcp://HOST:PORT, whose workers run with --nthreads 1.")] = None,
+    out: Annotated[Path | None, typer.Option(
+        help="Batch folder (default: <output.folder>/<experiment>-batch).")] = None,
+    mcap: Annotated[str, typer.Option(
+        help="Trial files to keep: all, failures (aborted trials) or none.")] = "none",
+) -> None:
+    """Run every trial of N synthetic participants and write results.parquet, one row per
+    trial. Run again after a crash or a kill, it skips the finished participants."""
+    _guarded(lambda: _batch(file, participants, workers, scheduler, out, mcap))
+
+
+def _batch(file: Path, participants: int, workers: int, scheduler: str | None, out: Path | None,
+           mcap: str) -> None:
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from bikesim.protocol.load import load_experiment
+    from bikesim.study.batch import BatchSpec, check_mcap, prepare, run_batch
+
+    if not 1 <= workers <= 256:
+        raise InputError("must be from 1 to 256", field="--workers", value=workers, has_value=True)
+    loaded = load_experiment(file, population_size=participants)
+    experiment = loaded.experiment
+    folder = (out if out is not None else Path(experiment.output.folder) / f"{experiment.name}-batch")
+    spec = BatchSpec(file.resolve(), participants, check_mcap(mcap), folder.resolve())
+    to_run, done = prepare(spec, loaded)
+    if scheduler is not None:
+        from bikesim.study.batch import connect
+
+        connect(scheduler).close()  # a scheduler that does not answer is refused before any work
+    trials = {i: len(loaded.trials_for(pid)) for i, pid in enumerate(experiment.participants)}
+    total = sum(trials.values())
+    stderr.print(f"{experiment.name}: {participants} participants, {total} trials; "
+                 f"{len(done)} participants finished earlier, {len(to_run)} to run on "
+                 + (f"Dask at {scheduler}" if scheduler is not None else f"{workers} local workers"))
+    with Progress(TextColumn("trials"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                  TimeRemainingColumn(), console=stderr) as bar:
+        task = bar.add_task("trials", total=total, completed=sum(trials[i] for i in done),
+                            rate="")
+        first = bar.tasks[0].completed
+        logged = [time.monotonic()]
+
+        def advance(count: int) -> None:
+            bar.advance(task, count)
+            state = bar.tasks[0]
+            elapsed = state.elapsed or 0.0
+            rate = (state.completed - first) / elapsed if elapsed > 0 else 0.0
+            bar.update(task, rate=f"{rate:.2f} trials/s" if rate else "")
+            # A log file gets no live bar: a line every 10 s instead.
+            if not stderr.is_terminal and time.monotonic() - logged[0] >= 10.0:
+                logged[0] = time.monotonic()
+                left = (state.total or 0) - state.completed
+                eta = f", ETA {left / rate:.0f} s" if rate else ""
+                stderr.print(f"{state.completed:.0f}/{state.total:.0f} trials, {rate:.2f} trials/s{eta}")
+
+        report = run_batch(spec, workers=workers, scheduler=scheduler, loaded=loaded,
+                           progress=advance)
+    outcomes = ", ".join(f"{count} {outcome}" for outcome, count in sorted(report.outcomes.items()))
+    stdout.print(f"ran {report.run} participants ({report.trials} trials: {outcomes or 'none'}), "
+                 f"skipped {report.skipped} finished earlier, in {report.wall_time:.1f} s")
+    if report.trials:
+        stdout.print(f"{report.trials / report.wall_time:.2f} trials/s; real-time factor "
+                     f"{report.simulated_time / report.wall_time:.1f} (simulated s per wall s)")
+    stdout.print(f"results: {report.results}")
+
+
+@app.command()
+def analyze(
+    results: Annotated[Path, typer.Argument(
+        help="A batch's results.parquet, or the table of `bikesim review DIR --parquet`.")],
+    plot: Annotated[Path | None, typer.Option(
+        help="Draw the acceptance curves with their 95 % bands (.png, .pdf or .svg).")] = None,
+    by: Annotated[str, typer.Option(
+        help="The column whose values are the groups compared.")] = "group",
+    power: Annotated[str | None, typer.Option(
+        help="Participant counts per group, e.g. 10,20,40: how often the two groups' critical "
+             "gaps are told apart at alpha 0.05, resampling these results.")] = None,
+    replicates: Annotated[int, typer.Option(help="Resamples per count for --power.")] = 200,
+    seed: Annotated[int, typer.Option(help="Seed of the --power resampling.")] = 0,
+    practice: Annotated[bool, typer.Option(
+        "--practice", help="Include practice trials (left out by default).")] = False,
+) -> None:
+    """Gap acceptance by group: acceptance curves, critical gaps (logistic, Raff, Troutbeck),
+    time to spare, start delay and collisions, with 95 % intervals."""
+    _guarded(lambda: _analyze(results, plot, by, power, replicates, seed, practice))
+
+
+def _analyze(path: Path, plot: Path | None, by: str, power: str | None, replicates: int,
+             seed: int, practice: bool) -> None:
+    from bikesim.study import analysis
+
+    counts = _counts(power) if power is not None else None
+    if plot is not None:
+        from bikesim.review.plot import check_plot_path
+
+        check_plot_path(plot)
+    frame = analysis.read_results(path)
+    left_out = ""
+    if not practice and "block_kind" in frame.columns:
+        test = frame[frame["block_kind"] != "practice"]
+        if len(test) < len(frame):
+            left_out = f" ({len(frame) - len(test)} practice trials left out)"
+        if len(test) == 0:
+            raise InputError("holds practice trials only; give --practice to analyse them", file=path)
+        frame = test
+    if by != "group":
+        if by not in frame.columns:
+            raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
+                             field="--by", value=by, has_value=True)
+        frame = frame.assign(group=frame[by].astype(str))
+    report = analysis.analysis_report(frame)
+    stdout.print(f"{path}: {len(frame)} trials{left_out}, {frame['participant'].nunique()} "
+                 f"participants, groups by {by}")
+    _print_frame("acceptance by gap size: share of gaps taken [95 % Wilson interval]",
+                 report["acceptance_curve"],
+                 {"group": "group", "gap_low": "from [s]", "gap_high": "to [s]", "n": "judged",
+                  "share": "taken", "ci_low": "low", "ci_high": "high"})
+    _print_frame("critical gap, logistic regression (GEE, participants as clusters) [s]",
+                 report["logistic_critical_gap"],
+                 {"group": "group", "n_participants": "participants", "n_judgements": "judged",
+                  "t_c": "t_c", "ci_low": "95 % low", "ci_high": "95 % high", "note": "note"})
+    _print_frame("critical gap, Raff's method [s]", report["raff_critical_gap"],
+                 {"group": "group", "t_c": "t_c", "n_accepted": "taken", "n_rejected": "let go",
+                  "note": "note"})
+    _print_frame("critical gap, Troutbeck's maximum likelihood (log-normal) [s]",
+                 report["troutbeck_critical_gap"],
+                 {"group": "group", "median": "median", "ci_low": "95 % low", "ci_high": "95 % high",
+                  "mean": "mean", "sigma": "sigma (log)", "n_trials": "trials",
+                  "n_dropped_inconsistent": "dropped", "note": "note"})
+    measures = report["by_group_measures"]
+    _print_frame("time to spare and start delay [s], collisions", measures,
+                 {"group": "group", "n_trials": "trials", "time_to_spare_mean": "spare mean",
+                  "time_to_spare_sd": "spare SD", "time_to_spare_ci_low": "spare low",
+                  "time_to_spare_ci_high": "spare high", "start_delay_mean": "delay mean",
+                  "start_delay_sd": "delay SD", "start_delay_ci_low": "delay low",
+                  "start_delay_ci_high": "delay high", "collision_rate": "collision rate",
+                  "collision_ci_low": "low", "collision_ci_high": "high"})
+    outcomes = [c for c in measures.columns if c.startswith("outcome_")]
+    _print_frame("outcomes (trials)", measures,
+                 {"group": "group", **{c: c.removeprefix("outcome_") for c in outcomes}})
+    if plot is not None:
+        analysis.plot_acceptance(frame, plot)
+        stdout.print(f"plot: {plot}")
+    if counts is not None:
+        table = analysis.power_by_resampling(frame, counts, replicates, seed)
+        _print_frame(f"power to tell the critical gaps apart at alpha 0.05 ({replicates} resamples "
+                     "of these participants per count)", table,
+                     {"n_participants": "participants per group", "detected_share": "detected",
+                      "ci_low": "low", "ci_high": "high", "n_failed": "fits failed"})
+
+
+def _counts(text: str) -> list[int]:
+    try:
+        counts = [int(part) for part in text.split(",")]
+    except ValueError:
+        counts = []
+    if not counts or any(n < 2 for n in counts):
+        raise InputError("must be participant counts of at least 2, separated by commas (10,20,40)",
+                         field="--power", value=text, has_value=True)
+    return counts
+
+
+def _print_frame(title: str, frame: Any, columns: dict[str, str]) -> None:
+    table = Table(*columns.values(), title=title)
+    for row in frame.to_dict("records"):  # keeps each column's type (counts stay integers)
+        table.add_row(*(_cell(row.get(name)) for name in columns))
+    stdout.print(table)
+
+
+def _cell(value: Any) -> str:
+    if value is None or (isinstance(value, float) and value != value):
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    return str(value)
 
 
 @app.command()

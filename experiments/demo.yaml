@@ -21,6 +21,22 @@ rider:
   pedal_torque: 40.0       # N m at the cranks
   max_cadence_rpm: 80
 participants: [P01, P02]
+population:                # the synthetic participants of `bikesim batch`
+  groups:
+    - name: children
+      share: 0.5
+      critical_gap: {distribution: lognormal, median: 3.5, sigma: 0.1}    # s
+      decision_noise: 0.2                                                  # s
+      start_delay: {distribution: normal, mean: 1.2, sd: 0.2, low: 0.6}    # s, at least reaction_time
+      pedal_torque: {distribution: normal, mean: 30, sd: 4, low: 15}       # N m
+      mass: {distribution: normal, mean: 38, sd: 6, low: 25, high: 60}     # kg
+    - name: adults
+      share: 0.5
+      critical_gap: {distribution: lognormal, median: 3.5, sigma: 0.1}
+      decision_noise: 0.2
+      start_delay: {distribution: normal, mean: 0.8, sd: 0.15, low: 0.6}
+      pedal_torque: {distribution: normal, mean: 45, sd: 5, low: 20}
+      mass: {distribution: normal, mean: 72, sd: 10, low: 45, high: 120}
 trials:
   - lanes:
       near: {lag: 2.0, gaps: [1.5, 2.5, 4.0, 2.0], speed: 11.2}

@@ -20,6 +20,7 @@ from bikesim.protocol.protocol import (
     ProtocolReference,
     participant_record,
 )
+from bikesim.riders.population import PopulationSettings
 from bikesim.rig.platform.settings import PlatformSettings
 from bikesim.traffic.streams import GapDefinition, VehicleTypeName
 
@@ -141,10 +142,37 @@ MOTORCYCLE_RIDER = "motorcycle_critical_gap"
 """``rider.model`` of the synthetic motorcyclist."""
 
 
-class RiderSettings(StrictModel):
+class GapChoiceSettings(StrictModel):
+    """How a synthetic rider chooses a gap and when it goes
+    (:class:`bikesim.riders.critical_gap.GapJudge`).
+
+    critical_gap [s]: the gap it takes half the time (every time, without decision
+    noise); decision_noise [s]: the scale of the logistic acceptance probability
+    ``1/(1 + exp(−(gap − critical_gap)/decision_noise))`` (0: it takes exactly the gaps
+    of at least critical_gap); reaction_time [s]: from a gap opening to pushing off (the
+    least delay when start_delay is given); start_delay [s]: the mean of that delay when
+    it varies from trial to trial, reaction_time plus an exponential variate (at least
+    reaction_time; left out, the delay is always reaction_time).
+    """
+
+    critical_gap: float = Field(gt=0, le=30)
+    decision_noise: float = Field(0.0, ge=0, le=5)
+    reaction_time: float = Field(0.5, ge=0, le=5)
+    start_delay: float | None = Field(None, ge=0, le=10)
+
+    @model_validator(mode="after")
+    def _delay_after_reaction(self) -> GapChoiceSettings:
+        if self.start_delay is not None and self.start_delay < self.reaction_time:
+            raise ValueError(f"start_delay ({self.start_delay:g} s) must be at least reaction_time "
+                             f"({self.reaction_time:g} s), the least delay")
+        return self
+
+
+class RiderSettings(GapChoiceSettings):
     """The synthetic critical-gap rider of a bicycle (:mod:`bikesim.riders.critical_gap`).
 
-    critical_gap [s]; reaction_time [s]; pedal_torque [N·m]; max_cadence_rpm [rev/min];
+    critical_gap, decision_noise, reaction_time, start_delay: :class:`GapChoiceSettings`;
+    pedal_torque [N·m]; max_cadence_rpm [rev/min];
     torque_ripple [-]: how much the torque varies over the pedal stroke, ``T·(1 − a·cos 2θ)``
     with θ the crank angle from top dead centre (0: constant);
     balance_noise: standard deviation of the rider's lean torque on a leaning bicycle [N·m];
@@ -156,8 +184,6 @@ class RiderSettings(StrictModel):
     model: Literal["critical_gap"] = "critical_gap"
     period: float = Field(0.01, gt=0, le=0.1)
     balance_noise: float = Field(0.0, ge=0, le=20, description="N·m, on a leaning bicycle")
-    critical_gap: float = Field(gt=0, le=30)
-    reaction_time: float = Field(0.5, ge=0, le=5)
     pedal_torque: float = Field(gt=0, le=200)
     max_cadence_rpm: float = Field(80.0, gt=0, le=200)
     torque_ripple: float = Field(0.0, ge=0, le=1)
@@ -172,11 +198,11 @@ class RiderSettings(StrictModel):
         return model
 
 
-class MotorcycleRiderSettings(StrictModel):
+class MotorcycleRiderSettings(GapChoiceSettings):
     """The synthetic critical-gap motorcyclist (:mod:`bikesim.riders.motorcycle_rider`).
 
-    The gap judgement is the bicycle rider's: critical_gap [s], reaction_time [s] from
-    the gap opening to letting the clutch out. It then launches from rest and cruises at
+    The gap judgement is the bicycle rider's (:class:`GapChoiceSettings`), the delay
+    ending with letting the clutch out. It then launches from rest and cruises at
     cruise_speed [m/s] (:class:`~bikesim.riders.motorcycle_controls.LaunchCruise`), at
     least 1 m/s so that the speed controller's 0.5 m/s dead band lets it go, and steers
     along the straight crossing path with Arioui et al.'s (2010) eq. 41 lean rider
@@ -189,8 +215,6 @@ class MotorcycleRiderSettings(StrictModel):
 
     model: Literal["motorcycle_critical_gap"]
     period: float = Field(0.01, gt=0, le=0.1)
-    critical_gap: float = Field(gt=0, le=30)
-    reaction_time: float = Field(0.5, ge=0, le=5)
     cruise_speed: float = Field(ge=1.0, le=50)
     steer_noise: float = Field(0.0, ge=0, le=50, description="N·m, while balancing")
 
@@ -379,7 +403,10 @@ class Experiment(StrictModel):
     ``protocol`` (:class:`~bikesim.protocol.protocol.ProtocolSettings`, inline or the path
     of a protocol file found from the experiment's folder upwards), exactly one.
     ``platform``: the motion platform under the rider, if any
-    (:mod:`bikesim.rig.platform.settings`).
+    (:mod:`bikesim.rig.platform.settings`). ``population``: the synthetic participants of
+    a batch study (:mod:`bikesim.riders.population`), whose groups draw the rider's
+    parameters per participant; ``bikesim run`` rides the listed participants with the
+    ``rider`` section as it is.
     """
 
     name: Name
@@ -395,6 +422,7 @@ class Experiment(StrictModel):
     trials: Annotated[list[TrialSettings], Field(min_length=1, max_length=10000)] | None = None
     protocol: ProtocolReference | None = None
     platform: PlatformSettings | None = None
+    population: PopulationSettings | None = None
     output: OutputSettings = OutputSettings()
 
     @model_validator(mode="before")

@@ -16,21 +16,31 @@ from pathlib import Path
 from typing import Any, Literal
 
 import orjson
+from pydantic import ValidationError
 
 from bikesim.errors import InputError
 from bikesim.protocol.experiment import (
     MOTORCYCLE_LENGTH,
     MOTORCYCLE_RIDER,
     Experiment,
+    MotorcycleRiderSettings,
     MotorcycleSettings,
+    RiderSettings,
 )
 from bikesim.protocol.planning import TrialPlan, plan_trials
-from bikesim.protocol.protocol import BicycleRule, ParticipantRecord, ProtocolSettings
+from bikesim.protocol.protocol import BicycleRule, ParticipantId, ParticipantRecord, ProtocolSettings
 from bikesim.protocol.schedule import ProtocolSource, plan_protocol
 from bikesim.protocol.sites import Site
 from bikesim.protocol.validation import validate_document
 from bikesim.protocol.yamlio import YamlDocument, dump_yaml, load_yaml
 from bikesim.riders.motorcycle_controls import DEFAULT_DESIGN_SPEEDS, LeanSchedule
+from bikesim.riders.population import (
+    MAX_PARTICIPANTS,
+    SyntheticPerson,
+    check_rider_fields,
+    participant_ids,
+    sample_population,
+)
 from bikesim.riders.steering import SteeringSchedule, design_schedule
 from bikesim.sim.clock import Clock, seconds_to_ns
 from bikesim.traffic.network import read_lanes
@@ -122,6 +132,12 @@ class LoadedExperiment:
     """The protocol as resolved (also ``experiment.protocol``), None for listed ``trials``."""
     protocol_path: Path | None = None
     """The protocol's own file, None when inline or for listed trials."""
+    people: tuple[SyntheticPerson, ...] = ()
+    """A batch's synthetic participants as drawn from the population, in the order of
+    ``experiment.participants`` (empty unless loaded with ``population_size``)."""
+    participant_riders: tuple[RiderSettings | MotorcycleRiderSettings, ...] = ()
+    """Each synthetic participant's rider section: the experiment's with the group's
+    parameters drawn in (:meth:`for_participant` puts it in place)."""
 
     @cached_property
     def resolved_yaml(self) -> str:
@@ -175,8 +191,13 @@ class LoadedExperiment:
         """This experiment with ``participant``'s vehicle as ``bicycle``, ``lateral`` and
         ``motorcycle``, which the trial runner uses: run a participant's trials with it."""
         vehicle = self.vehicle_for(participant)
-        mine = dataclasses.replace(self, bicycle=vehicle.bicycle, lateral=vehicle.lateral,
-                                   motorcycle=vehicle.motorcycle)
+        experiment = self.experiment
+        if self.participant_riders:
+            # The trial file's resolved experiment then names the rider as drawn.
+            rider = self.participant_riders[self.participant_index(participant)]
+            experiment = experiment.model_copy(update={"rider": rider})
+        mine = dataclasses.replace(self, experiment=experiment, bicycle=vehicle.bicycle,
+                                   lateral=vehicle.lateral, motorcycle=vehicle.motorcycle)
         # The riders' controllers cost seconds to design and depend on the lateral models
         # only, which a participant's mass does not change.
         if mine.lateral == self.lateral and "steering" in self.__dict__:
@@ -232,13 +253,23 @@ def find_upwards(start: Path, relative: str) -> Path | None:
     return None
 
 
-def load_experiment(path: Path) -> LoadedExperiment:
-    """Parse, validate and plan ``path``; raises :class:`InputError` on the first problem."""
+def load_experiment(path: Path, *, population_size: int | None = None) -> LoadedExperiment:
+    """Parse, validate and plan ``path``; raises :class:`InputError` on the first problem.
+
+    ``population_size``: instead of the listed participants, the first that many
+    participants of the experiment's ``population`` (a batch study), each with the rider
+    its group draws."""
     document = load_yaml(path)
     experiment = validate_document(document, Experiment)
+    people: tuple[SyntheticPerson, ...] = ()
+    riders: tuple[RiderSettings | MotorcycleRiderSettings, ...] = ()
+    if population_size is not None:
+        experiment, people, riders = _synthetic_participants(document, experiment, population_size)
     source = _protocol_source(document, experiment, path)
     if source is not None:
         experiment = _apply_end_rules(document, experiment, source)
+        if people:
+            _check_rule_groups(experiment, source)
     clock = _check_timing(document, experiment)
     folder = find_upwards(path.resolve().parent, experiment.traffic.scenario)
     if folder is None or not folder.is_dir():
@@ -270,7 +301,61 @@ def load_experiment(path: Path) -> LoadedExperiment:
         experiment = experiment.model_copy(update={"protocol": protocol})
     protocol_path = source.site.document.path if source is not None and not source.site.prefix else None
     return LoadedExperiment(path, document, experiment, scenario, bicycle, lateral, clock, plans[0],
-                            plans, motorcycle, vehicles, protocol, protocol_path)
+                            plans, motorcycle, vehicles, protocol, protocol_path, people, riders)
+
+
+def _check_rule_groups(experiment: Experiment, source: ProtocolSource) -> None:
+    """Refuse a ``bicycle_by_participant`` rule whose group the population does not declare:
+    it would silently match nobody."""
+    groups = [] if experiment.population is None else [g.name for g in experiment.population.groups]
+    for number, rule in enumerate(source.settings.bicycle_by_participant):
+        if rule.group is not None and rule.group not in groups:
+            raise source.site.at("bicycle_by_participant").error(
+                f"unknown group; the experiment's population declares {', '.join(groups)}",
+                (number, "group"), value=rule.group)
+
+
+def _synthetic_participants(document: YamlDocument, experiment: Experiment, size: int
+                            ) -> tuple[Experiment, tuple[SyntheticPerson, ...],
+                                       tuple[RiderSettings | MotorcycleRiderSettings, ...]]:
+    """The experiment with the population's first ``size`` participants in place of the
+    listed ones, the people as drawn and each one's rider section."""
+    population = experiment.population
+    if population is None:
+        raise document.error("declares no population, which a batch study draws its synthetic "
+                             "participants from; add population: {groups: [...]}", ("population",),
+                             has_value=False)
+    if not 1 <= size <= MAX_PARTICIPANTS:
+        raise InputError(f"must be from 1 to {MAX_PARTICIPANTS}", field="--participants", value=size,
+                         has_value=True)
+    declared = population.size
+    if declared is not None and size > declared:
+        raise InputError(f"is more than the {declared} participants the population's group counts "
+                         "declare", field="--participants", value=size, has_value=True)
+    rider = experiment.rider
+    unknown = check_rider_fields(population, tuple(type(rider).model_fields))
+    if unknown is not None:
+        number, name = unknown
+        kind = "motorcyclist" if isinstance(rider, MotorcycleRiderSettings) else "bicycle's rider"
+        raise document.error(f"the {kind} has no parameter {name}", ("population", "groups", number, name),
+                             value=getattr(population.groups[number], name))
+    numbers = {group.name: number for number, group in enumerate(population.groups)}
+    people = sample_population(population, experiment.seed, size)
+    records, riders = [], []
+    for person, pid in zip(people, participant_ids(size), strict=True):
+        loc: tuple[int | str, ...] = ("population", "groups", numbers[person.group])
+        try:
+            records.append(ParticipantId(ParticipantRecord(id=pid, group=person.group, **person.person)))
+            riders.append(type(rider).model_validate({**rider.model_dump(), **person.rider}))
+        except ValidationError as exc:
+            problem = exc.errors()[0]
+            field = str(problem["loc"][0]) if problem["loc"] else ""
+            drawn = person.parameters.get(field)
+            where = (*loc, field) if field in person.parameters else loc
+            raise document.error(f"participant {pid}'s draw of {field or 'its parameters'} is not "
+                                 f"allowed: {problem['msg']}; bound the distribution (low/high)",
+                                 where, value=drawn, has_value=drawn is not None) from None
+    return (experiment.model_copy(update={"participants": records}), tuple(people), tuple(riders))
 
 
 def _protocol_source(document: YamlDocument, experiment: Experiment, path: Path) -> ProtocolSource | None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,19 +46,28 @@ def _closest(lane: Mapping[str, Any], name: str) -> Mapping[str, Any]:
 
 
 def trial_record(view: TrialView) -> dict[str, Any]:
-    """One trial's measures as flat columns (SI units: s, m).
+    """One trial file's measures as flat columns (:func:`summary_record`) and its path."""
+    return {**summary_record(view.metadata, view.summary), "file": str(view.path)}
+
+
+def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[str, Any]:
+    """One trial's measures as flat columns (SI units: s, m), from its ``trial`` metadata
+    and its ``/trial/summary``.
 
     ``time_to_spare``, ``min_distance`` and ``min_ttc`` are the smallest over the
     lanes; ``<measure>.<lane>`` columns give each lane's value, and
     ``min_distance_t.<lane>``/``min_distance_vehicle.<lane>`` (and the same for
-    ``min_ttc``) when and with which vehicle it happened.
+    ``min_ttc``) when and with which vehicle it happened. ``gaps_judged`` lists the size
+    [s] of every gap presented before the bicycle started (NaN for one no vehicle
+    closed) and ``gaps_accepted`` whether the rider took it
+    (:func:`bikesim.sim.measures.judged_gaps`): the data of a gap-acceptance analysis.
     """
-    meta, summary = view.metadata, view.summary
     accepted = summary.get("accepted_gap") or {}
     lanes = summary.get("lanes", [])
     record: dict[str, Any] = {
         "experiment": meta.get("experiment"),
         "participant": meta.get("participant"),
+        "group": meta.get("participant_group") or None,
         "trial": int(meta["trial_index"]) if meta.get("trial_index", "").isdigit() else None,
         "outcome": summary.get("outcome"),
         "reason": summary.get("reason"),
@@ -74,6 +84,10 @@ def trial_record(view: TrialView) -> dict[str, Any]:
         "min_ttc": _smallest(_closest(lane, "min_ttc").get("value") for lane in lanes),
         "collisions": len(summary.get("collisions", [])),
         "sumo_collisions": len(summary.get("sumo_collisions", [])),
+        # Open-ended gaps (no vehicle came) have no size: NaN, so the list stays numeric.
+        "gaps_judged": [math.nan if gap["size"] is None else gap["size"]
+                        for gap in summary.get("gaps_judged", [])],
+        "gaps_accepted": [bool(gap["accepted"]) for gap in summary.get("gaps_judged", [])],
     }
     for lane in lanes:
         name = lane["lane"]
@@ -83,7 +97,6 @@ def trial_record(view: TrialView) -> dict[str, Any]:
             record[f"{measure}.{name}"] = closest.get("value")
             record[f"{measure}_t.{name}"] = closest.get("t")
             record[f"{measure}_vehicle.{name}"] = closest.get("vehicle")
-    record["file"] = str(view.path)
     return record
 
 

@@ -23,10 +23,10 @@ RiderState = Literal["waiting", "reacting", "pedalling"]
 @dataclass(frozen=True, slots=True)
 class CriticalGapParams:
     """critical_gap [s]: the smallest time it accepts before the next vehicle arrives;
-    reaction_time [s] from deciding to pushing the pedals; pedal_torque [N·m];
-    max_cadence_rpm [rev/min] above which it stops pushing, tapering over
-    cadence_taper_rpm [rev/min] below it so the torque does not chatter;
-    torque_ripple [-], see :func:`stroke_factor`.
+    reaction_time [s] from deciding to pushing the pedals; decision_noise [s] and
+    start_delay [s]: see :class:`GapJudge`; pedal_torque [N·m]; max_cadence_rpm
+    [rev/min] above which it stops pushing, tapering over cadence_taper_rpm [rev/min]
+    below it so the torque does not chatter; torque_ripple [-], see :func:`stroke_factor`.
     """
 
     critical_gap: float
@@ -35,6 +35,8 @@ class CriticalGapParams:
     max_cadence_rpm: float
     cadence_taper_rpm: float = 5.0
     torque_ripple: float = 0.0
+    decision_noise: float = 0.0
+    start_delay: float | None = None
 
 
 def stroke_factor(ripple: float, crank_angle: float) -> float:
@@ -56,23 +58,38 @@ class GapJudge:
     leaves a conflict point while no other vehicle occupies one. The rider
     perceives the approaching vehicles (their distance and speed) and takes the
     time until the first of them reaches its conflict point, over all lanes
-    still to cross; if that is at least ``critical_gap`` [s] it goes
-    ``reaction_time`` [s] after the gap opened. Every gap judged is a
-    ``gap_presented`` event, the gap taken a ``decision``; the rider's ``go``
-    action is scheduled at the first tick at or after the go time, so the start
-    is exact to the base step whatever the rider's period.
+    still to cross.
+
+    With ``decision_noise`` s = 0 [s] it takes a gap g exactly when g ≥ ``critical_gap``
+    t_c [s]; with s > 0 it takes it with the logistic probability
+    ``1 / (1 + exp(−(g − t_c)/s))``, one uniform draw of the trial's generator per gap
+    judged, so t_c is the gap it takes half the time (the model that a logistic
+    regression of gap acceptance fits). It goes ``reaction_time`` [s]
+    after the gap opened; with ``start_delay`` d [s] given (d ≥ reaction_time) the delay
+    varies from trial to trial as ``reaction_time`` plus an exponential variate of mean
+    ``d − reaction_time`` (a shifted exponential, one more uniform draw), so d is its
+    mean. Every gap judged is a ``gap_presented`` event, the gap taken a ``decision``;
+    the rider's ``go`` action is scheduled at the first tick at or after the go time, so
+    the start is exact to the base step whatever the rider's period.
     """
 
     def __init__(self, critical_gap: float, reaction_time: float,
-                 crossings: Sequence[LaneCrossing]) -> None:
+                 crossings: Sequence[LaneCrossing], *, decision_noise: float = 0.0,
+                 start_delay: float | None = None) -> None:
+        if start_delay is not None and start_delay < reaction_time:
+            raise ValueError(f"start_delay {start_delay} s is below reaction_time {reaction_time} s")
         self._conflict_pos = {c.name: c.conflict_lane_pos for c in crossings}
+        self._critical_gap = critical_gap
         self._critical_ns = seconds_to_ns(critical_gap)
-        self._reaction_ns = seconds_to_ns(reaction_time)
+        self._reaction_time = reaction_time
+        self._decision_noise = decision_noise
+        self._extra_delay = None if start_delay is None else start_delay - reaction_time
 
     def start(self, ctx: TrialContext) -> None:
         self.events = ctx.events
         self.queue = ctx.queue
         self.clock = ctx.clock
+        self.rng = ctx.rng
         self.go_ns = -1
         """The accepted go time [ns] (−1 until a gap is taken)."""
         self._last_frame_ns = -1
@@ -93,20 +110,36 @@ class GapJudge:
         next_arrival = self._next_arrival_ns(frame)
         for lane, vehicle, opened_ns in openings:
             available_ns = next_arrival - opened_ns
-            accepted = available_ns >= self._critical_ns
+            accepted = self._accepts(available_ns)
             self.events.record("gap_presented", opened_ns,
                                opening="lag" if vehicle is None else "gap",
                                lane=lane, after_vehicle=vehicle,
                                available=None if math.isinf(available_ns) else available_ns / 1e9,
                                accepted=accepted)
             if accepted:
-                self.go_ns = opened_ns + self._reaction_ns
+                self.go_ns = opened_ns + self._go_delay_ns()
                 self.events.record("decision", opened_ns, decision="go",
                                    go_at=self.go_ns / 1e9)
                 go_tick = max(self.clock.first_tick_at_or_after(self.go_ns), tick + 1)
                 self.queue.schedule(go_tick, go, label="rider pushes off")
                 return True
         return False
+
+    def _accepts(self, available_ns: float) -> bool:
+        if math.isinf(available_ns):
+            return True  # nothing in view
+        if self._decision_noise == 0.0:
+            return available_ns >= self._critical_ns
+        margin = (available_ns / 1e9 - self._critical_gap) / self._decision_noise
+        # min() keeps exp() finite for gaps far below the critical gap.
+        return bool(self.rng.random() < 1.0 / (1.0 + math.exp(min(-margin, 700.0))))
+
+    def _go_delay_ns(self) -> int:
+        delay = self._reaction_time
+        if self._extra_delay is not None:
+            # Inverse transform of one uniform draw: the same delay on any machine.
+            delay -= self._extra_delay * math.log1p(-float(self.rng.random()))
+        return seconds_to_ns(delay)
 
     def _conflict_occupied(self, frame: TrafficFrame) -> bool:
         conflict = self._conflict_pos
@@ -149,7 +182,9 @@ class CriticalGapRider(Component):
                            "rider.upright_support")
             self.reads = (*CriticalGapRider.reads, "bike.speed", "bike.lean", "bike.steer",
                           "bike.lean_rate", "bike.steer_rate", "bike.yaw", "bike.offset")
-        self.judge = GapJudge(params.critical_gap, params.reaction_time, crossings)
+        self.judge = GapJudge(params.critical_gap, params.reaction_time, crossings,
+                              decision_noise=params.decision_noise,
+                              start_delay=params.start_delay)
         self._max_cadence = params.max_cadence_rpm * 2 * math.pi / 60  # rad/s
         self._taper = params.cadence_taper_rpm * 2 * math.pi / 60
 

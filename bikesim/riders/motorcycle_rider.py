@@ -29,12 +29,15 @@ class MotorcyclistParams:
     """critical_gap [s]: the smallest time it accepts before the next vehicle arrives;
     reaction_time [s] from deciding to letting the clutch out; cruise_speed [m/s]: the
     speed it launches to and holds; steer_noise [N·m]: standard deviation of a steer
-    torque added each period while it balances (0: none)."""
+    torque added each period while it balances (0: none); decision_noise [s] and
+    start_delay [s]: see :class:`~bikesim.riders.critical_gap.GapJudge`."""
 
     critical_gap: float
     reaction_time: float
     cruise_speed: float
     steer_noise: float = 0.0
+    decision_noise: float = 0.0
+    start_delay: float | None = None
 
 
 class CriticalGapMotorcyclist(Component):
@@ -66,7 +69,9 @@ class CriticalGapMotorcyclist(Component):
         self.params = params
         self.cruise = cruise
         self.steering = steering
-        self.judge = GapJudge(params.critical_gap, params.reaction_time, crossings)
+        self.judge = GapJudge(params.critical_gap, params.reaction_time, crossings,
+                              decision_noise=params.decision_noise,
+                              start_delay=params.start_delay)
 
     def start(self, ctx: TrialContext) -> None:
         self.bus = ctx.bus

@@ -75,6 +75,40 @@ def _accepted(entry: float, design: StreamDesign, arrivals: list[float | None],
     return None
 
 
+def judged_gaps(events: Sequence[Mapping[str, Any]], start: float | None,
+                end: float) -> list[dict[str, Any]]:
+    """The gaps presented to the rider before it started moving, and the one it took.
+
+    A gap opens at the trial start (the lag) and whenever a vehicle's rear leaves a
+    conflict point while no vehicle occupies any (DESIGN.md, "Gap presented"); its size
+    [s] is the time from then until the next vehicle's front reaches any conflict point
+    (None when no vehicle comes). The rider took the gap during which the bicycle
+    started moving (``start`` [s], the ``start_moving`` event); it let go every gap that
+    closed before. Only the traffic's events and the start are used, so a participant's
+    gaps are found exactly as a synthetic rider's are.
+    """
+    arrivals: dict[tuple[str, str], float] = {}
+    passes: dict[tuple[str, str], float] = {}
+    for event in events:
+        if event["kind"] in ("vehicle_arrive", "vehicle_pass"):
+            (arrivals if event["kind"] == "vehicle_arrive" else passes)[
+                (event["lane"], event["vehicle"])] = float(event["t"])
+    occupancy = [(arrived, passes.get(key, float("inf"))) for key, arrived in arrivals.items()]
+    until = end if start is None else start
+    openings = sorted({0.0, *(t for t in passes.values() if t <= until)})
+    judged: list[dict[str, Any]] = []
+    for opened in openings:
+        if any(arrived <= opened < passed for arrived, passed in occupancy):
+            continue  # a vehicle is still on a conflict point: no gap opens
+        following = min((arrived for arrived, _ in occupancy if arrived > opened), default=None)
+        taken = start is not None and (following is None or following > start)
+        judged.append({"opened": opened, "size": None if following is None else following - opened,
+                       "accepted": taken})
+        if taken:
+            break
+    return judged
+
+
 def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[StreamDesign],
                      outcome: str, reason: str, duration: float) -> dict[str, Any]:
     """The ``/trial/summary`` message: outcome and every measure, lanes in crossing order."""
@@ -140,6 +174,7 @@ def compute_measures(events: Sequence[Mapping[str, Any]], designs: Sequence[Stre
         else {"lane": first_lane["lane"], **first_lane["accepted"]},
         "start_delay": start_delay,
         "start_moving": None if start is None else start["t"],
+        "gaps_judged": judged_gaps(events, None if start is None else float(start["t"]), duration),
         "decision": None if decision is None else dict(decision),
         "crossing_time": crossing_time,
         "collision": collisions[0] if collisions else None,

@@ -48,7 +48,7 @@ class TrialResult:
     """What one trial produced: its summary, its file, and any error that aborted it."""
 
     plan: TrialPlan
-    path: Path
+    path: Path | None
     summary: dict[str, Any]
     error: BaseException | None
     sumo_steps: int
@@ -104,7 +104,7 @@ def _rider_and_vehicle(loaded: LoadedExperiment) -> _Ridden:
         # The rider steers in the motorcycle's path frame, whose x axis is the crossing path.
         motorcyclist = CriticalGapMotorcyclist(
             MotorcyclistParams(rider.critical_gap, rider.reaction_time, rider.cruise_speed,
-                               rider.steer_noise),
+                               rider.steer_noise, rider.decision_noise, rider.start_delay),
             crossings, rider.period, cruise=LaunchCruise(motorcycle.longitudinal),
             steering=PathSteering(schedule, StraightPath(), front_reach=vehicle.front_reach))
         return _Ridden(motorcyclist, vehicle, motorcycle.length, motorcycle.width)
@@ -113,7 +113,8 @@ def _rider_and_vehicle(loaded: LoadedExperiment) -> _Ridden:
         raise BikesimError("a pedalling rider needs the experiment's bicycle")
     cyclist = CriticalGapRider(
         CriticalGapParams(rider.critical_gap, rider.reaction_time, rider.pedal_torque,
-                          rider.max_cadence_rpm, torque_ripple=rider.torque_ripple),
+                          rider.max_cadence_rpm, torque_ripple=rider.torque_ripple,
+                          decision_noise=rider.decision_noise, start_delay=rider.start_delay),
         crossings, rider.period, steering=loaded.steering, balance_noise=rider.balance_noise)
     return _Ridden(cyclist, _bicycle(loaded), settings.length, settings.width)
 
@@ -151,11 +152,13 @@ def _attach_network(writer: TrialWriter, out_file: Path, network: bytes, sha256:
         os.replace(temporary, shared)
 
 
-def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_file: Path,
+def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_file: Path | None,
               *, pace: float | None = None) -> TrialResult:
     """Run one trial into ``out_file``; the file is finished whatever happens.
 
-    ``pace``: simulated seconds per wall-clock second (see :meth:`Master.run`)."""
+    ``out_file`` None: no file and no recording at all, only the summary (batch studies
+    that keep no trial files). ``pace``: simulated seconds per wall-clock second (see
+    :meth:`Master.run`)."""
     experiment = loaded.experiment
     scenario = loaded.scenario
     clock = loaded.clock
@@ -175,6 +178,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         "protocol_sha256": loaded.sha256,
         "participant": participant,
         "participant_index": str(participant_index),
+        "participant_group": experiment.participant(participant).group or "",
         "trial_index": str(plan.index),
         "seed": orjson.dumps(seed).decode(),
         "conditions": orjson.dumps(plan.conditions()).decode(),
@@ -185,14 +189,16 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         "sumo_version": sumo_version(),
         "wall_clock_start": started,
     }
-    with contextlib.ExitStack() as stack, TrialWriter(out_file) as writer:
-        # What a colleague needs to re-run the trial goes first, so that even a file
-        # cut short by a crash carries it (see `bikesim recover`).
-        writer.add_metadata("trial_start", trial_metadata)
-        writer.add_attachment("experiment.resolved.yaml", "application/yaml",
-                              loaded.resolved_yaml.encode(), 0)
-        _attach_network(writer, out_file, network, network_sha256)
-        writer.checkpoint()
+    with contextlib.ExitStack() as stack:
+        writer = None if out_file is None else stack.enter_context(TrialWriter(out_file))
+        if writer is not None and out_file is not None:
+            # What a colleague needs to re-run the trial goes first, so that even a file
+            # cut short by a crash carries it (see `bikesim recover`).
+            writer.add_metadata("trial_start", trial_metadata)
+            writer.add_attachment("experiment.resolved.yaml", "application/yaml",
+                                  loaded.resolved_yaml.encode(), 0)
+            _attach_network(writer, out_file, network, network_sha256)
+            writer.checkpoint()
         traffic_settings = experiment.traffic
         ridden = _rider_and_vehicle(loaded)
         length, width = ridden.length, ridden.width
@@ -206,7 +212,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                             ) as simulation:
             traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego)
             platform = _platform(loaded, ridden.vehicle)
-            recorder = TrialRecorder(
+            recorder = None if writer is None else TrialRecorder(
                 writer, 1.0 / experiment.output.log_rate_hz,
                 bike_fields=tuple(n.removeprefix("bike.") for n in ridden.vehicle.writes),
                 rider_fields=tuple(n.removeprefix("rider.") for n in ridden.rider.writes),
@@ -223,7 +229,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 CrossingDetector(scenario.crossings, length, width, clock.dt,
                                  vehicle_overhang=_vehicle_overhang(loaded, vehicles),
                                  end_on_collision=traffic_settings.on_collision == "end_trial"),
-                recorder,
+                *(() if recorder is None else (recorder,)),
             ]
             master = Master(ctx, components)
             timeout_tick = clock.first_tick_at_or_after(seconds_to_ns(plan.timeout))
@@ -240,7 +246,8 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 event = events.record("loop_passage", seconds_to_ns(passage.enter),
                                       lane=passage.lane, vehicle=passage.vehicle,
                                       enter=passage.enter, leave=passage.leave)
-                writer.write(recorder.events_channel, event.stamp_ns, event.as_message())
+                if writer is not None and recorder is not None:
+                    writer.write(recorder.events_channel, event.stamp_ns, event.as_message())
         phases = ctx.phases
         end_ns = phases.end_stamp_ns if phases.end_stamp_ns is not None else clock.stamp_ns(
             result.end_tick)
@@ -248,8 +255,9 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                                    plan.designs, phases.outcome or "aborted", phases.reason,
                                    end_ns / 1e9)
         summary.update({c.name: measures for c in components if (measures := c.measures())})
-        writer.write(recorder.summary_channel, end_ns, summary)
-        writer.add_metadata("trial", {**trial_metadata, "outcome": summary["outcome"],
-                                      "reason": summary["reason"]})
+        if writer is not None and recorder is not None:
+            writer.write(recorder.summary_channel, end_ns, summary)
+            writer.add_metadata("trial", {**trial_metadata, "outcome": summary["outcome"],
+                                          "reason": summary["reason"]})
     return TrialResult(plan, out_file, summary, result.error, traffic.steps_taken,
                        result.end_tick)

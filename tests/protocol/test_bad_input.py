@@ -104,7 +104,7 @@ BAD_EDITS = {
         "colour"),
     "near-miss-rider-key": BadEdit(
         "  critical_gap: 3.5 ", "  critcal_gap: 3.5 ", "critcal_gap", "rider.critcal_gap", None,
-        "unknown key 'critcal_gap'; did you mean 'critical_gap'? allowed keys: model, period",
+        "unknown key 'critcal_gap'; did you mean 'critical_gap'? allowed keys: critical_gap, decision_noise",
         "critcal_gap", more=1),
     "wrong-type-int": BadEdit(
         "seed: 20041243", "seed: many", "seed: many", "seed", "'many'", "valid integer", "many"),

@@ -86,7 +86,8 @@ class Malformed:
 CASES = {
     "typo-key": Malformed(
         edit("  critical_gap: 3.5\n", "  critcal_gap: 3.5\n"), "critcal_gap", "rider.critcal_gap",
-        "unknown key 'critcal_gap'; did you mean 'critical_gap'? allowed keys: model, period, "),
+        "unknown key 'critcal_gap'; did you mean 'critical_gap'? allowed keys: critical_gap, "
+        "decision_noise, "),
     "typo-top-level-key": Malformed(
         edit("participants: [P01", "particpants: [P01"), "particpants", "particpants",
         "unknown key 'particpants'; did you mean 'participants'? allowed keys: name, "),

@@ -1,0 +1,821 @@
+"""Gap acceptance of a study's trials: acceptance curves, critical gaps and per-group measures.
+
+The input is one row per trial, from a batch of synthetic riders or from real
+participants, with the columns of :data:`RESULT_COLUMNS`:
+
+- ``participant`` (str) and ``group`` (str; a missing group is the one group
+  :data:`ALL_GROUPS`), ``trial`` (int), ``outcome`` (str: ``cleared``,
+  ``collision``, ``timeout``, ``aborted``, ``error``, ...);
+- ``gaps_judged``: every gap presented to the rider [s], in the order they opened
+  (NaN for an open-ended one: no vehicle closed it), and ``gaps_accepted``: whether
+  the rider took each (at most one True, the last); a list or a numpy array each
+  (parquet reads them back as arrays);
+- ``time_to_spare`` [s] and ``start_delay`` [s] (NaN when there is none), and
+  ``collisions`` (a count).
+
+Every gap is in seconds and every interval is a 95 % one. Each table has one row
+per group (groups in sorted order) unless its function says otherwise.
+
+Critical gaps are estimated three ways, since each answers a slightly different
+question: the 50 % point of a population-averaged logistic regression
+(:func:`logistic_critical_gap`), Raff's (1950) crossing of accepted and rejected
+counts (:func:`raff_critical_gap`) and Troutbeck's (1992) maximum-likelihood
+log-normal distribution of critical gaps (:func:`troutbeck_critical_gap`).
+
+References:
+    Raff, M. S. and Hart, J. W. (1950). A volume warrant for urban stop signs. Eno
+    Foundation for Highway Traffic Control, Saugatuck, CT.
+    Troutbeck, R. J. (1992). Estimating the critical acceptance gap from traffic
+    movements. Physical Infrastructure Centre, Queensland University of Technology,
+    Research Report 92-5.
+    Williamson, J. M., Datta, S. and Satten, G. A. (2003). Marginal analyses of clustered
+    data when cluster size is informative. Biometrics 59(1), 36–42.
+    Liang, K.-Y. and Zeger, S. L. (1986). Longitudinal data analysis using generalized
+    linear models. Biometrika 73(1), 13–22.
+    Zeger, S. L., Liang, K.-Y. and Albert, P. S. (1988). Models for longitudinal data: a
+    generalized estimating equation approach. Biometrics 44(4), 1049–1060.
+    Wilson, E. B. (1927). Probable inference, the law of succession, and statistical
+    inference. Journal of the American Statistical Association 22(158), 209–212.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import orjson
+import pandas as pd
+import pyarrow as pa
+import statsmodels.api as sm
+from scipy import optimize, special, stats
+from statsmodels.genmod.cov_struct import Exchangeable, Independence
+from statsmodels.genmod.families import Binomial
+from statsmodels.stats.proportion import proportion_confint
+from statsmodels.tools.sm_exceptions import (
+    ConvergenceWarning,
+    IterationLimitWarning,
+    PerfectSeparationError,
+    PerfectSeparationWarning,
+)
+
+from bikesim.errors import InputError
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+RESULT_COLUMNS = ("participant", "group", "trial", "outcome", "gaps_judged", "gaps_accepted",
+                  "time_to_spare", "start_delay", "collisions")
+"""The columns every results frame needs (more are allowed and ignored)."""
+
+ALL_GROUPS = "all"
+"""The group of a trial whose ``group`` is missing."""
+
+OUTCOMES = ("cleared", "collision", "timeout", "aborted", "error")
+"""The outcomes :func:`by_group_measures` always counts (others found are counted too)."""
+
+ALPHA = 0.05  # 1 − the confidence of every interval
+Z = float(stats.norm.ppf(1.0 - ALPHA / 2.0))  # 1.96: two-sided normal quantile
+MEASURES = ("time_to_spare", "start_delay")  # [s]
+_BAD_FIT = (ConvergenceWarning, IterationLimitWarning, PerfectSeparationWarning)
+_ARROW_ERROR: type[Exception] = pa.ArrowException  # the base of pyarrow's errors
+
+
+# --- input ------------------------------------------------------------------------------
+
+def check_results(frame: pd.DataFrame, source: str) -> None:
+    """Refuse, in one line naming ``source``, a results frame that cannot be analysed.
+
+    It must be a non-empty table with the columns of :data:`RESULT_COLUMNS`, and in every
+    trial ``gaps_judged`` [s] (positive, finite) and ``gaps_accepted`` must be lists of the
+    same length with at most one accepted gap, the last; a gap is positive, or NaN (or
+    +∞) when no vehicle closed it.
+    """
+    if not isinstance(frame, pd.DataFrame):
+        raise InputError("is not a table of trials", file=source)
+    if len(frame) == 0:
+        raise InputError("holds no trials", file=source)
+    missing = [column for column in RESULT_COLUMNS if column not in frame.columns]
+    if missing:
+        raise InputError(f"lacks the column(s) {', '.join(missing)} "
+                         f"(a results table needs {', '.join(RESULT_COLUMNS)})", file=source)
+    for column in (*MEASURES, "collisions"):
+        try:
+            pd.to_numeric(frame[column], errors="raise")
+        except (TypeError, ValueError):
+            raise InputError("must be numbers", file=source, field=column) from None
+    for participant, trial, gaps, flags in zip(frame["participant"], frame["trial"],
+                                               frame["gaps_judged"], frame["gaps_accepted"],
+                                               strict=True):
+        where = f"participant {participant}, trial {trial}"
+        for name, value in (("gaps_judged", gaps), ("gaps_accepted", flags)):
+            if not isinstance(value, list | tuple | np.ndarray):
+                raise InputError(f"{where}: must be a list, not {type(value).__name__}",
+                                 file=source, field=name)
+        judged, accepted = _gaps(gaps), _flags(flags)
+        if len(judged) != len(accepted):
+            raise InputError(f"{where}: {len(judged)} gaps judged but {len(accepted)} "
+                             "accepted flags", file=source, field="gaps_accepted")
+        if not np.all(np.isnan(judged) | (judged > 0.0)):
+            raise InputError(f"{where}: every gap must be a positive number of seconds "
+                             "(NaN for one no vehicle closed)", file=source, field="gaps_judged")
+        if accepted[:-1].any():
+            raise InputError(f"{where}: only the last gap judged can be the accepted one",
+                             file=source, field="gaps_accepted")
+
+
+def read_results(path: Path) -> pd.DataFrame:
+    """Read a results table from the parquet file ``path`` and check it
+    (:func:`check_results`); any file that is not one is an :class:`InputError`."""
+    try:
+        frame = pd.read_parquet(path)
+    except (OSError, ValueError, _ARROW_ERROR) as exc:
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise InputError(f"cannot be read as a parquet results table ({reason})",
+                         file=path) from None
+    # `bikesim review DIR --parquet` stores lists as JSON text (null for NaN), so that one
+    # table holds trials of any shape; a batch's results.parquet stores them as lists.
+    for column in ("gaps_judged", "gaps_accepted"):
+        if column in frame.columns:
+            frame[column] = [_decoded(value) for value in frame[column]]
+    check_results(frame, str(path))
+    return frame
+
+
+def _decoded(value: Any) -> Any:
+    if not isinstance(value, str):
+        return value
+    try:
+        items = orjson.loads(value)
+    except orjson.JSONDecodeError:
+        return value  # check_results says what is wrong with it
+    return [math.nan if item is None else item for item in items] if isinstance(items, list) else value
+
+
+def _gaps(value: Any) -> FloatArray:
+    return np.asarray(value, dtype=np.float64).reshape(-1)
+
+
+def _flags(value: Any) -> npt.NDArray[np.bool_]:
+    return np.asarray(value, dtype=np.bool_).reshape(-1)
+
+
+def _require(frame: pd.DataFrame, columns: Sequence[str]) -> None:
+    if not isinstance(frame, pd.DataFrame) or len(frame) == 0:
+        raise InputError("holds no trials", file="results")
+    missing = [column for column in columns if column not in frame.columns]
+    if missing:
+        raise InputError(f"lacks the column(s) {', '.join(missing)}", file="results")
+
+
+def _group_labels(frame: pd.DataFrame) -> pd.Series[str]:
+    """``group`` as strings, :data:`ALL_GROUPS` where it is missing."""
+    group = frame["group"].astype(object)
+    return group.where(group.notna(), ALL_GROUPS).astype(str)
+
+
+# --- judgements and the acceptance curve ------------------------------------------------
+
+def judgements(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per judged gap: ``participant``, ``group``, ``trial``, ``gap`` [s] and
+    ``accepted`` (1 if the rider took it, else 0), trials and gaps in the frame's order.
+
+    Open-ended gaps (NaN or +∞: no vehicle closed them) have no size and are left out: an
+    accepted one tells nothing about where acceptance rises, and a rejected one only
+    ends a trial that ran out of time.
+    """
+    _require(frame, ("participant", "group", "trial", "gaps_judged", "gaps_accepted"))
+    gaps = [_gaps(value) for value in frame["gaps_judged"]]
+    flags = [_flags(value) for value in frame["gaps_accepted"]]
+    for gap, flag, trial in zip(gaps, flags, frame["trial"], strict=True):
+        if len(gap) != len(flag):
+            raise InputError(f"trial {trial}: {len(gap)} gaps judged but {len(flag)} accepted "
+                             "flags", file="results", field="gaps_accepted")
+    rows = np.repeat(np.arange(len(frame)), [len(gap) for gap in gaps])
+    gap = np.concatenate([np.empty(0), *gaps])
+    sized = np.isfinite(gap)
+    return pd.DataFrame({
+        "participant": frame["participant"].astype(str).to_numpy()[rows][sized],
+        "group": _group_labels(frame).to_numpy()[rows][sized],
+        "trial": frame["trial"].to_numpy()[rows][sized],
+        "gap": gap[sized],
+        "accepted": np.concatenate([np.empty(0, np.bool_), *flags]).astype(np.int64)[sized],
+    })
+
+
+def _bin_edges(gaps: FloatArray, bins: float | Sequence[float]) -> FloatArray:
+    """Bin edges [s]: ``bins`` itself if a sequence, else edges ``bins`` s apart on multiples
+    of ``bins`` covering every gap (bins hold their lower edge: [low, high))."""
+    if isinstance(bins, int | float):
+        width = float(bins)
+        if not (math.isfinite(width) and width > 0.0):
+            raise InputError("the bin width must be a positive number of seconds",
+                             field="bins", value=bins, has_value=True)
+        if len(gaps) == 0:
+            return np.array([0.0, width])
+        low = math.floor(float(gaps.min()) / width + 1e-9)
+        high = math.floor(float(gaps.max()) / width + 1e-9) + 1
+        return np.round(np.arange(low, high + 1) * width, 9)
+    edges = np.asarray(bins, dtype=np.float64)
+    if edges.ndim != 1 or len(edges) < 2 or not np.all(np.diff(edges) > 0.0):
+        raise InputError("bin edges must be two or more increasing gaps [s]", field="bins")
+    return edges
+
+
+def _wilson(successes: Any, trials: Any) -> tuple[Any, Any]:
+    """95 % Wilson (1927) score interval of a share (scalars or arrays)."""
+    low, high = proportion_confint(successes, trials, alpha=ALPHA, method="wilson")
+    # The interval holds the share itself; keep it so when rounding puts 1 − 1e-16 above 1.
+    share = np.asarray(successes, dtype=np.float64) / np.asarray(trials, dtype=np.float64)
+    return np.minimum(low, share), np.maximum(high, share)
+
+
+def acceptance_curve(frame: pd.DataFrame, bins: float | Sequence[float] = 0.5) -> pd.DataFrame:
+    """The share of gaps accepted per group and gap bin, with its 95 % Wilson interval.
+
+    ``bins`` is a bin width [s] (default 0.5 s, edges on its multiples) or a sequence of
+    edges [s]; a bin holds gaps in [``gap_low``, ``gap_high``) and empty bins are left out.
+    Columns: ``group``, ``gap_low``, ``gap_high``, ``gap_mean`` (mean gap in the bin) [s],
+    ``n`` (gaps judged), ``n_accepted``, ``share`` [-], ``ci_low``, ``ci_high`` [-]
+    (Wilson 1927 score interval, ``proportion_confint(method="wilson")``).
+
+    Each gap judged counts once, so a rider who rejected a gap and then took a longer one
+    in the same trial contributes to both bins; judgements within a participant are not
+    independent, so the intervals are somewhat narrow when riders differ.
+    """
+    table = judgements(frame)
+    edges = _bin_edges(table["gap"].to_numpy(np.float64), bins)
+    rows: list[dict[str, Any]] = []
+    for group, part in table.groupby("group", sort=True):
+        gap = part["gap"].to_numpy(np.float64)
+        accepted = part["accepted"].to_numpy(np.int64)
+        index = np.searchsorted(edges, gap, side="right") - 1
+        for i in range(len(edges) - 1):
+            inside = index == i
+            n = int(inside.sum())
+            if n == 0:
+                continue
+            k = int(accepted[inside].sum())
+            low, high = _wilson(k, n)
+            rows.append({"group": str(group), "gap_low": float(edges[i]),
+                         "gap_high": float(edges[i + 1]), "gap_mean": float(gap[inside].mean()),
+                         "n": n, "n_accepted": k, "share": k / n, "ci_low": float(low),
+                         "ci_high": float(high)})
+    columns = ["group", "gap_low", "gap_high", "gap_mean", "n", "n_accepted", "share", "ci_low",
+               "ci_high"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+# --- logistic critical gap (GEE) --------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Fit:
+    """A GEE fit: coefficients, their robust (sandwich) covariance, the working correlation."""
+
+    params: FloatArray
+    cov: FloatArray
+    correlation: str
+
+
+def _fit_gee(accepted: IntArray, exog: FloatArray, clusters: IntArray,
+             equal_weights: bool) -> _Fit | None:
+    """Logistic GEE (Liang and Zeger 1986) of ``accepted`` on ``exog``, clustered by
+    ``clusters``: exchangeable working correlation, or independence when that fails; None
+    when neither converges. The covariance is the robust (sandwich) one. With
+    ``equal_weights`` each cluster's observations weigh 1/(its size), so that every cluster
+    counts the same (cluster-weighted GEE, Williamson, Datta and Satten 2003)."""
+    order = np.argsort(clusters, kind="stable")
+    y, x, groups = accepted[order], exog[order], clusters[order]
+    weights = 1.0 / np.bincount(groups)[groups] if equal_weights else None
+    for name, structure in (("exchangeable", Exchangeable), ("independence", Independence)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                model = sm.GEE(y, x, groups=groups, family=Binomial(), cov_struct=structure(),
+                               weights=weights)
+                result = model.fit(maxiter=100, cov_type="robust")
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError, PerfectSeparationError):
+                continue
+        if result is None or not result.converged or any(
+                issubclass(warning.category, _BAD_FIT) for warning in caught):
+            continue
+        params = np.asarray(result.params, dtype=np.float64)
+        cov = np.asarray(result.cov_robust, dtype=np.float64)
+        if np.all(np.isfinite(params)) and np.all(np.isfinite(cov)):
+            return _Fit(params, cov, name)
+    return None
+
+
+def _why_no_logistic(gap: FloatArray, accepted: IntArray) -> str:
+    """Why a logistic slope cannot be estimated from these judgements ("" when it can)."""
+    if len(gap) == 0:
+        return "no gaps judged"
+    if accepted.min() == accepted.max():
+        return ("every gap judged was accepted" if accepted[0] else
+                "no gap judged was accepted") + ": no variation to fit"
+    if len(np.unique(gap)) < 2:
+        return "every gap judged is as long: no variation in gap to fit"
+    if gap[accepted == 0].max() < gap[accepted == 1].min():
+        return ("complete separation: every accepted gap is longer than every rejected one, "
+                "so the slope is unbounded")
+    return ""
+
+
+def _critical_gap(beta0: float, beta1: float, cov: FloatArray) -> tuple[float, float]:
+    """``t_c = −β0/β1`` [s] and its delta-method standard error from the 2×2 covariance of
+    (β0, β1): gradient (−1/β1, β0/β1²)."""
+    t_c = -beta0 / beta1
+    gradient = np.array([-1.0 / beta1, beta0 / beta1**2])
+    return t_c, float(math.sqrt(max(float(gradient @ cov @ gradient), 0.0)))
+
+
+@dataclass(frozen=True)
+class _Logistic:
+    group: str
+    n_participants: int
+    n_judgements: int
+    fit: _Fit | None
+    note: str
+
+
+def _logistic(group: str, part: pd.DataFrame, equal_weights: bool) -> _Logistic:
+    gap = part["gap"].to_numpy(np.float64)
+    accepted = part["accepted"].to_numpy(np.int64)
+    participants = int(part["participant"].nunique())
+    note = _why_no_logistic(gap, accepted)
+    fit = None
+    if not note:
+        clusters = pd.factorize(part["participant"])[0].astype(np.int64)
+        fit = _fit_gee(accepted, np.column_stack([np.ones_like(gap), gap]), clusters,
+                       equal_weights)
+        if fit is None:
+            note = "the GEE fit did not converge"
+        elif fit.params[1] <= 0.0:
+            note = "acceptance does not rise with the gap (slope ≤ 0)"
+    return _Logistic(group, participants, len(gap), fit, note)
+
+
+def _by_group(frame: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """The judgements of each group of ``frame``, in sorted order; a group none of whose
+    trials judged a gap has an empty table."""
+    table = judgements(frame)
+    return [(str(group), table[table["group"] == group])
+            for group in sorted(_group_labels(frame).unique())]
+
+
+def _logistic_fits(frame: pd.DataFrame, equal_weights: bool) -> list[_Logistic]:
+    return [_logistic(group, part, equal_weights) for group, part in _by_group(frame)]
+
+
+def logistic_critical_gap(frame: pd.DataFrame, equal_weights: bool = True) -> pd.DataFrame:
+    """The critical gap of each group as the 50 % point of a logistic regression of
+    acceptance on gap, fitted by generalized estimating equations (GEE).
+
+    Model: ``logit P(accept) = β0 + β1·gap`` [gap in s, β1 in 1/s], every gap judged one
+    observation, the participants the clusters; exchangeable working correlation (or
+    independence when that does not converge, named in ``working_correlation``) and robust
+    (sandwich) covariance (Liang and Zeger 1986). The critical gap ``t_c = −β0/β1`` [s] is
+    where half the gaps are accepted; its 95 % interval is ``t_c ± 1.96·SE`` with the
+    delta-method SE from the full 2×2 robust covariance of (β0, β1).
+
+    GEE is the population-averaged counterpart of a random-intercept logistic model (Zeger,
+    Liang and Albert 1988): it describes the share of the population that accepts a gap,
+    not one rider. With a symmetric random intercept the marginal 50 % point equals the
+    median participant's critical gap, which is why ``t_c`` is comparable with the median
+    of a log-normal critical-gap population (:func:`troutbeck_critical_gap`).
+
+    A trial ends at the gap taken, so a rider with a long critical gap judges more gaps
+    than one with a short one: pooled as they are, the judgements over-represent the
+    hesitant riders and put the 50 % point above the median participant's (by 0.05 s at a
+    3.0 s median and 0.07 s at 3.6 s for log-normal critical gaps with σ = 0.1, gaps in a
+    random order). With ``equal_weights`` (the default) each participant's judgements weigh
+    1/(their number), so every participant counts the same (cluster-weighted GEE;
+    Williamson, J. M., Datta, S. and Satten, G. A. (2003), Marginal analyses of clustered
+    data when cluster size is informative, Biometrics 59(1), 36–42); as each gap of a
+    random order is about equally likely to be presented to a given rider, this removes
+    most of the bias (to under 0.01 s there). ``equal_weights=False`` fits the unweighted
+    GEE.
+
+    Columns: ``group``, ``n_participants``, ``n_judgements``, ``beta0`` [-], ``beta1``
+    [1/s], ``t_c``, ``se``, ``ci_low``, ``ci_high`` [s], ``working_correlation`` and
+    ``note``: "" or why the group's numbers are NaN (no variation in the judgements,
+    complete separation, no convergence, a slope ≤ 0).
+    """
+    rows: list[dict[str, Any]] = []
+    for result in _logistic_fits(frame, equal_weights):
+        row: dict[str, Any] = {"group": result.group, "n_participants": result.n_participants,
+                               "n_judgements": result.n_judgements, "beta0": math.nan,
+                               "beta1": math.nan, "t_c": math.nan, "se": math.nan,
+                               "ci_low": math.nan, "ci_high": math.nan,
+                               "working_correlation": "", "note": result.note}
+        if result.fit is not None:
+            beta0, beta1 = float(result.fit.params[0]), float(result.fit.params[1])
+            row.update(beta0=beta0, beta1=beta1, working_correlation=result.fit.correlation)
+            if not result.note:
+                t_c, se = _critical_gap(beta0, beta1, result.fit.cov[:2, :2])
+                row.update(t_c=t_c, se=se, ci_low=t_c - Z * se, ci_high=t_c + Z * se)
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["group", "n_participants", "n_judgements", "beta0",
+                                       "beta1", "t_c", "se", "ci_low", "ci_high",
+                                       "working_correlation", "note"])
+
+
+# --- Raff's critical gap ----------------------------------------------------------------
+
+def _raff(gap: FloatArray, accepted: IntArray) -> tuple[float, str]:
+    """Raff's (1950) critical gap [s]: where the number of accepted gaps shorter than t meets
+    the number of rejected gaps longer than t.
+
+    Both counts are evaluated at every distinct gap judged and joined linearly in between;
+    their difference ``A(t) − R(t)`` never falls, is ≤ 0 at the shortest gap and ≥ 0 at the
+    longest, so it crosses 0 once: at a gap, over a run of gaps (its middle is taken) or
+    between two (interpolated).
+    """
+    taken, rejected = np.sort(gap[accepted == 1]), np.sort(gap[accepted == 0])
+    if len(taken) == 0 or len(rejected) == 0:
+        return math.nan, "needs both accepted and rejected gaps"
+    points = np.unique(gap)
+    shorter_accepted = np.searchsorted(taken, points, side="left")
+    longer_rejected = len(rejected) - np.searchsorted(rejected, points, side="right")
+    difference = (shorter_accepted - longer_rejected).astype(np.float64)
+    equal = np.flatnonzero(difference == 0.0)
+    if len(equal):
+        return 0.5 * float(points[equal[0]] + points[equal[-1]]), ""
+    k = int(np.argmax(difference > 0.0))  # first point past the crossing; k ≥ 1
+    below, above = difference[k - 1], difference[k]
+    return float(points[k - 1] + (points[k] - points[k - 1]) * -below / (above - below)), ""
+
+
+def raff_critical_gap(frame: pd.DataFrame) -> pd.DataFrame:
+    """Each group's critical gap by Raff's (1950) method.
+
+    ``t_c`` [s] is the gap t at which the number of accepted gaps shorter than t equals the
+    number of rejected gaps longer than t; the two step functions are evaluated at the gaps
+    judged and interpolated linearly between them. Every gap judged counts, so a trial's
+    several rejections all enter. Columns: ``group``, ``t_c`` [s], ``n_accepted``,
+    ``n_rejected`` (gaps) and ``note`` ("" or why ``t_c`` is NaN).
+
+    Raff, M. S. and Hart, J. W. (1950). A volume warrant for urban stop signs. Eno
+    Foundation for Highway Traffic Control.
+    """
+    rows = []
+    for group, part in _by_group(frame):
+        gap = part["gap"].to_numpy(np.float64)
+        accepted = part["accepted"].to_numpy(np.int64)
+        t_c, note = _raff(gap, accepted)
+        rows.append({"group": group, "t_c": t_c, "n_accepted": int(accepted.sum()),
+                     "n_rejected": int(len(accepted) - accepted.sum()), "note": note})
+    return pd.DataFrame(rows, columns=["group", "t_c", "n_accepted", "n_rejected", "note"])
+
+
+# --- Troutbeck's critical gap -----------------------------------------------------------
+
+def _troutbeck_nll(theta: FloatArray, log_a: FloatArray,
+                   log_r: FloatArray) -> tuple[float, FloatArray]:
+    """−Σ ln(F(a) − F(r)) of a log-normal F with ``theta = (μ, ln σ)``, and its gradient.
+
+    ``log_r`` is −∞ where no gap was rejected (F(0) = 0), ``log_a`` +∞ where the gap
+    accepted was open-ended (F(∞) = 1). With ``z = (ln t − μ)/σ``,
+    ``∂F/∂μ = −φ(z)/σ`` and ``∂F/∂ln σ = −z·φ(z)``. Differences of upper-tail
+    probabilities are used where both gaps are above the median, so that no precision is
+    lost there.
+    """
+    mu, sigma = float(theta[0]), math.exp(float(theta[1]))
+    za, zr = (log_a - mu) / sigma, (log_r - mu) / sigma
+    p = np.maximum(np.where(zr > 0.0, special.ndtr(-zr) - special.ndtr(-za),
+                            special.ndtr(za) - special.ndtr(zr)), 1e-300)
+    density_a, density_r = stats.norm.pdf(za), stats.norm.pdf(zr)
+    # z·φ(z) → 0 as z → ±∞
+    z_density_a = np.where(np.isfinite(za), za, 0.0) * density_a
+    z_density_r = np.where(np.isfinite(zr), zr, 0.0) * density_r
+    gradient = np.array([np.sum((density_a - density_r) / p) / sigma,
+                         np.sum((z_density_a - z_density_r) / p)])
+    return -float(np.sum(np.log(p))), gradient
+
+
+def _hessian(gradient: Callable[[FloatArray], FloatArray], x: FloatArray,
+             steps: FloatArray) -> FloatArray:
+    """Hessian at ``x`` by central differences of the analytic ``gradient``:
+    column i is ``(∇f(x + hᵢeᵢ) − ∇f(x − hᵢeᵢ)) / 2hᵢ``, then symmetrised. The error is
+    O(h²) plus rounding of order ε·|∇f|/h; steps of about 10⁻⁴ of each parameter's scale
+    keep both negligible."""
+    columns = []
+    for i, step in enumerate(steps):
+        shift = np.zeros(len(x))
+        shift[i] = step
+        columns.append((gradient(x + shift) - gradient(x - shift)) / (2.0 * step))
+    hessian = np.column_stack(columns)
+    return np.asarray(0.5 * (hessian + hessian.T), dtype=np.float64)
+
+
+def _troutbeck(trials: pd.DataFrame) -> dict[str, Any]:
+    taken: list[float] = []
+    largest_rejected: list[float] = []
+    inconsistent = not_accepted = 0
+    for gaps, flags in zip(trials["gaps_judged"], trials["gaps_accepted"], strict=True):
+        gap, accepted = _gaps(gaps), _flags(flags)
+        if not accepted.any():
+            not_accepted += 1
+            continue
+        a = float(gap[accepted][-1])
+        a = math.inf if math.isnan(a) else a  # open-ended: no vehicle closed it
+        sized = gap[~accepted][np.isfinite(gap[~accepted])]
+        r = float(sized.max()) if len(sized) else 0.0
+        if a <= r:
+            inconsistent += 1
+            continue
+        taken.append(a)
+        largest_rejected.append(r)
+    row: dict[str, Any] = {"median": math.nan, "mean": math.nan, "mu": math.nan,
+                           "sigma": math.nan, "ci_low": math.nan, "ci_high": math.nan,
+                           "n_trials": len(taken), "n_dropped_inconsistent": inconsistent,
+                           "n_dropped_not_accepted": not_accepted, "note": ""}
+    a_, r_ = np.array(taken), np.array(largest_rejected)
+    closed = np.isfinite(a_)
+    if closed.sum() < 2 or not (r_ > 0.0).any():
+        row["note"] = ("needs two or more trials with a (closed) accepted gap and some "
+                       "rejected gaps")
+        return row
+    log_a = np.log(a_)  # +∞ for an open-ended gap
+    log_r = np.full(len(r_), -np.inf)
+    log_r[r_ > 0.0] = np.log(r_[r_ > 0.0])
+    start = np.array([log_a[closed].mean(),
+                      math.log(max(float(log_a[closed].std(ddof=1)), 0.02))])
+
+    def nll(theta: FloatArray) -> tuple[float, FloatArray]:
+        return _troutbeck_nll(theta, log_a, log_r)
+
+    found = optimize.minimize(nll, start, jac=True, method="BFGS")
+    theta = np.asarray(found.x, dtype=np.float64)
+    mu, sigma = float(theta[0]), math.exp(float(theta[1]))
+    if not (found.success and math.isfinite(mu) and 1e-6 < sigma < 10.0):
+        row["note"] = f"the likelihood maximisation failed ({found.message})"
+        return row
+    row.update(median=math.exp(mu), mean=math.exp(mu + 0.5 * sigma**2), mu=mu, sigma=sigma)
+    # Var(μ̂) from the inverse observed information. At the maximum it does not depend on
+    # whether σ or ln σ is the second parameter, so the (μ, ln σ) Hessian serves.
+    hessian = _hessian(lambda x: nll(x)[1], theta, np.array([1e-4 * sigma, 1e-4]))
+    try:
+        variance = float(np.linalg.inv(hessian)[0, 0])
+    except np.linalg.LinAlgError:
+        variance = math.nan
+    if np.all(np.linalg.eigvalsh(hessian) > 0.0) and variance > 0.0:
+        se = math.sqrt(variance)
+        row.update(ci_low=math.exp(mu - Z * se), ci_high=math.exp(mu + Z * se))
+    else:
+        row["note"] = "the likelihood is flat at its maximum: no interval for the median"
+    return row
+
+
+def troutbeck_critical_gap(frame: pd.DataFrame) -> pd.DataFrame:
+    """Each group's critical-gap distribution by Troutbeck's (1992) maximum-likelihood method.
+
+    Per trial, ``a`` is the gap accepted and ``r`` the largest gap rejected before it (0 when
+    none was, with F(0) = 0; open-ended gaps count as ∞ when accepted and are ignored when
+    rejected); a rider's critical gap lies between them. With log-normal
+    critical gaps, ``F(t) = Φ((ln t − μ)/σ)``, the method maximises ``Σ ln(F(a_i) − F(r_i))``
+    over (μ, σ) (``scipy.optimize.minimize``, BFGS over (μ, ln σ) with the analytic
+    gradient, started at the mean and SD of the accepted gaps' logarithms). Trials without
+    an accepted gap are dropped (``n_dropped_not_accepted``), as are trials with ``a ≤ r``
+    (a longer gap rejected before a shorter one was taken, which noisy decisions allow;
+    ``n_dropped_inconsistent``).
+
+    The 95 % interval of the median ``exp(μ)`` is ``exp(μ ± 1.96·SE(μ))``, SE(μ) from the
+    inverse of the Hessian of the log-likelihood (central differences of its gradient).
+    The likelihood takes every trial as independent, so with several trials per
+    participant the interval is narrower than the participants warrant.
+
+    Columns: ``group``, ``median``, ``mean`` (``exp(μ + σ²/2)``) [s], ``mu`` [ln s],
+    ``sigma`` [-, of ln t], ``ci_low``, ``ci_high`` [s, of the median], ``n_trials`` (used),
+    ``n_dropped_inconsistent``, ``n_dropped_not_accepted`` and ``note`` ("" or why numbers
+    are NaN).
+
+    Troutbeck, R. J. (1992). Estimating the critical acceptance gap from traffic movements.
+    Physical Infrastructure Centre, QUT, Research Report 92-5.
+    """
+    _require(frame, ("group", "gaps_judged", "gaps_accepted"))
+    labels = _group_labels(frame)
+    rows = [{"group": str(group), **_troutbeck(frame[labels == group])}
+            for group in sorted(labels.unique())]
+    return pd.DataFrame(rows, columns=["group", "median", "mean", "mu", "sigma", "ci_low",
+                                       "ci_high", "n_trials", "n_dropped_inconsistent",
+                                       "n_dropped_not_accepted", "note"])
+
+
+# --- per-group trial measures -----------------------------------------------------------
+
+def _mean_interval(values: FloatArray) -> dict[str, float]:
+    """n, mean, SD (n − 1) and the 95 % t interval of the mean of the finite ``values``."""
+    values = values[np.isfinite(values)]
+    n = len(values)
+    mean = float(values.mean()) if n else math.nan
+    sd = float(values.std(ddof=1)) if n > 1 else math.nan
+    half = float(stats.t.ppf(1.0 - ALPHA / 2.0, n - 1)) * sd / math.sqrt(n) if n > 1 else math.nan
+    return {"n": n, "mean": mean, "sd": sd, "ci_low": mean - half, "ci_high": mean + half}
+
+
+def by_group_measures(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per group: the trial measures ``time_to_spare`` and ``start_delay`` [s], the collision
+    rate and the number of trials per outcome.
+
+    For each measure, over the trials where it is not NaN: ``<measure>_n``, ``_mean``,
+    ``_sd`` (n − 1 denominator) and ``_ci_low``/``_ci_high``, the 95 % interval of the mean
+    ``mean ± t(0.975, n − 1)·SD/√n`` (``scipy.stats.t``). Trials count as independent here;
+    when participants differ, a participant's trials are alike and the interval is narrower
+    than the participants warrant.
+
+    Then ``n_trials``, ``n_participants``, ``collision_trials`` (trials with
+    ``collisions > 0``), ``collision_rate`` [-] with its 95 % Wilson interval
+    ``collision_ci_low``/``collision_ci_high``, and ``outcome_<name>``: trials per outcome,
+    for each of :data:`OUTCOMES` and any other outcome in the frame.
+    """
+    _require(frame, ("participant", "group", "outcome", *MEASURES, "collisions"))
+    labels = _group_labels(frame)
+    outcomes = [*OUTCOMES, *sorted(set(frame["outcome"].astype(str)) - set(OUTCOMES))]
+    rows = []
+    for group in sorted(labels.unique()):
+        part = frame[labels == group]
+        row: dict[str, Any] = {"group": str(group), "n_trials": len(part),
+                               "n_participants": int(part["participant"].nunique())}
+        for measure in MEASURES:
+            values = pd.to_numeric(part[measure], errors="coerce").to_numpy(np.float64)
+            row.update({f"{measure}_{key}": value
+                        for key, value in _mean_interval(values).items()})
+        collided = int((pd.to_numeric(part["collisions"], errors="coerce").fillna(0) > 0).sum())
+        low, high = _wilson(collided, len(part))
+        row.update(collision_trials=collided, collision_rate=collided / len(part),
+                   collision_ci_low=float(low), collision_ci_high=float(high))
+        counts = part["outcome"].astype(str).value_counts()
+        row.update({f"outcome_{name}": int(counts.get(name, 0)) for name in outcomes})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+# --- design power -----------------------------------------------------------------------
+
+def _difference_test(fit: _Fit) -> float:
+    """Two-sided p of the Wald test that the two groups' critical gaps are equal, from the
+    model ``logit P = β0 + β1·gap + β2·b + β3·gap·b`` (b = 1 in the second group):
+    ``t_a = −β0/β1``, ``t_b = −(β0+β2)/(β1+β3)``, the difference's SE by the delta method
+    from the full 4×4 robust covariance."""
+    b0, b1, b2, b3 = (float(value) for value in fit.params)
+    c0, c1 = b0 + b2, b1 + b3
+    if b1 <= 0.0 or c1 <= 0.0:
+        return math.nan
+    difference = -c0 / c1 + b0 / b1
+    d_b = np.array([-1.0 / c1, c0 / c1**2, -1.0 / c1, c0 / c1**2])  # ∂t_b/∂β
+    d_a = np.array([-1.0 / b1, b0 / b1**2, 0.0, 0.0])  # ∂t_a/∂β
+    gradient = d_b - d_a
+    variance = float(gradient @ fit.cov @ gradient)
+    if not variance > 0.0:
+        return math.nan
+    return float(2.0 * stats.norm.sf(abs(difference) / math.sqrt(variance)))
+
+
+def power_by_resampling(frame: pd.DataFrame, counts: Sequence[int], replicates: int, seed: int,
+                        alpha: float = 0.05, equal_weights: bool = True) -> pd.DataFrame:
+    """The power to tell the two groups' critical gaps apart with ``n`` participants per
+    group, estimated by resampling a pilot batch (a design-power helper: the pilot's
+    participants stand for the population, so the answer is only as good as the pilot).
+
+    For each ``n`` in ``counts``, ``replicates`` times: draw ``n`` participants per group
+    with replacement (each draw brings all of that participant's trials and is its own
+    cluster; ``numpy.random.default_rng(seed)``), fit one logistic GEE on both groups with
+    gap, a group indicator and their interaction (as :func:`logistic_critical_gap`:
+    participants as clusters, exchangeable or else independence working correlation, robust
+    covariance, ``equal_weights`` per drawn participant), and Wald-test the difference of
+    the two critical gaps ``t_c = −β0/β1`` (delta method) at ``alpha``. The groups are
+    resampled independently, which suits a between-participants design.
+
+    Columns: ``n_participants`` (per group), ``replicates``, ``n_failed`` (resamples whose
+    fit did not converge or gave a slope ≤ 0; they count as not detected), ``n_detected``,
+    ``detected_share`` [-] and its 95 % Wilson interval ``ci_low``/``ci_high``.
+    """
+    _require(frame, ("participant", "group", "gaps_judged", "gaps_accepted"))
+    table = judgements(frame)
+    groups = sorted(table["group"].unique())
+    if len(groups) != 2:
+        raise InputError(f"the power of a difference needs exactly two groups, not {len(groups)} "
+                         f"({', '.join(map(str, groups))})", file="results", field="group")
+    if replicates < 1:
+        raise InputError("must be at least 1", field="replicates", value=replicates,
+                         has_value=True)
+    if not 0.0 < alpha < 1.0:
+        raise InputError("must lie between 0 and 1", field="alpha", value=alpha, has_value=True)
+    if any(int(n) < 2 for n in counts):
+        raise InputError("every participant count must be at least 2", field="counts",
+                         value=list(counts), has_value=True)
+    pools: list[list[tuple[FloatArray, IntArray]]] = []
+    for group in groups:
+        part = table[table["group"] == group]
+        pools.append([(rows["gap"].to_numpy(np.float64), rows["accepted"].to_numpy(np.int64))
+                      for _, rows in part.groupby("participant", sort=True)])
+    rng = np.random.default_rng(seed)
+    result = []
+    for n in (int(count) for count in counts):
+        detected = failed = 0
+        for _ in range(replicates):
+            gaps: list[FloatArray] = []
+            flags: list[IntArray] = []
+            indicators: list[FloatArray] = []
+            clusters: list[IntArray] = []
+            for b, pool in enumerate(pools):
+                for k, draw in enumerate(rng.integers(0, len(pool), size=n)):
+                    gap, accepted = pool[int(draw)]
+                    gaps.append(gap)
+                    flags.append(accepted)
+                    indicators.append(np.full(len(gap), float(b)))
+                    clusters.append(np.full(len(gap), b * n + k, dtype=np.int64))
+            gap_all, indicator = np.concatenate(gaps), np.concatenate(indicators)
+            exog = np.column_stack([np.ones_like(gap_all), gap_all, indicator, gap_all * indicator])
+            fit = _fit_gee(np.concatenate(flags), exog, np.concatenate(clusters), equal_weights)
+            p = math.nan if fit is None else _difference_test(fit)
+            if math.isnan(p):
+                failed += 1
+            elif p < alpha:
+                detected += 1
+        low, high = _wilson(detected, replicates)
+        result.append({"n_participants": n, "replicates": replicates, "n_failed": failed,
+                       "n_detected": detected, "detected_share": detected / replicates,
+                       "ci_low": float(low), "ci_high": float(high)})
+    return pd.DataFrame(result, columns=["n_participants", "replicates", "n_failed", "n_detected",
+                                         "detected_share", "ci_low", "ci_high"])
+
+
+# --- plot and report --------------------------------------------------------------------
+
+def plot_acceptance(frame: pd.DataFrame, path: Path) -> None:
+    """Draw the acceptance curves to ``path`` (PNG, PDF or SVG, by its suffix).
+
+    Per group: the binned shares of gaps accepted with their 95 % Wilson intervals
+    (:func:`acceptance_curve`), the fitted logistic curve of :func:`logistic_critical_gap`
+    with its 95 % band (delta method on the linear predictor, ``expit(η ± 1.96·SE(η))``,
+    ``SE(η)² = x'Σx`` with the robust covariance Σ) and its critical gap ``t_c`` marked.
+    """
+    # Imported here: matplotlib takes longer to import than the rest of the analysis.
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only; a study machine may have no display
+    import matplotlib.pyplot as plt
+
+    curve = acceptance_curve(frame)
+    fits = {fit.group: fit for fit in _logistic_fits(frame, equal_weights=True)}
+    table = judgements(frame)
+    grid = np.linspace(float(table["gap"].min()), float(table["gap"].max()), 200)
+    figure, axes = plt.subplots(figsize=(8.0, 5.0), layout="constrained")
+    for i, group in enumerate(sorted(fits)):
+        colour = f"C{i % 10}"
+        observed = curve[curve["group"] == group]
+        share = observed["share"].to_numpy(np.float64)
+        axes.errorbar(observed["gap_mean"].to_numpy(np.float64), share,
+                      yerr=np.maximum(np.vstack([share - observed["ci_low"].to_numpy(np.float64),
+                                                 observed["ci_high"].to_numpy(np.float64) - share]),
+                                      0.0),
+                      fmt="o", color=colour, capsize=3, markersize=4, gid=f"observed:{group}",
+                      label=f"{group}: share accepted (95 % Wilson)")
+        result = fits[group]
+        if result.fit is None or result.note:
+            continue
+        x = np.column_stack([np.ones_like(grid), grid])
+        eta = x @ result.fit.params[:2]
+        se = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, result.fit.cov[:2, :2], x), 0.0))
+        axes.plot(grid, special.expit(eta), color=colour, linewidth=1.5, gid=f"fit:{group}",
+                  label=f"{group}: logistic GEE fit")
+        axes.fill_between(grid, special.expit(eta - Z * se), special.expit(eta + Z * se),
+                          color=colour, alpha=0.2, linewidth=0, label=f"{group}: 95 % band")
+        t_c, _ = _critical_gap(float(result.fit.params[0]), float(result.fit.params[1]),
+                               result.fit.cov[:2, :2])
+        axes.axvline(t_c, color=colour, linestyle="--", linewidth=1.0, gid=f"t_c:{group}")
+        axes.annotate(f"$t_c$ = {t_c:.2f} s", (t_c, 0.03 + 0.07 * i), xytext=(4, 0),
+                      textcoords="offset points", color=colour, fontsize="small")
+    axes.axhline(0.5, color="0.6", linestyle=":", linewidth=0.8)
+    axes.set_ylim(-0.02, 1.02)
+    axes.set_xlabel("gap [s]")
+    axes.set_ylabel("share of gaps accepted [–]")
+    axes.grid(True, linewidth=0.3)
+    axes.legend(loc="upper left", fontsize="small")
+    try:
+        figure.savefig(path, dpi=120)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot write the plot ({exc})", file=path) from None
+    finally:
+        plt.close(figure)
+
+
+def analysis_report(frame: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Every summary table of a results frame, by name: ``acceptance_curve``,
+    ``logistic_critical_gap``, ``raff_critical_gap``, ``troutbeck_critical_gap`` and
+    ``by_group_measures`` (see each function). The long :func:`judgements` table and the
+    resampling power (:func:`power_by_resampling`) are not included."""
+    return {
+        "acceptance_curve": acceptance_curve(frame),
+        "logistic_critical_gap": logistic_critical_gap(frame),
+        "raff_critical_gap": raff_critical_gap(frame),
+        "troutbeck_critical_gap": troutbeck_critical_gap(frame),
+        "by_group_measures": by_group_measures(frame),
+    }

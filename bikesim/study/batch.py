@@ -1,0 +1,358 @@
+"""Batch studies: every trial of many synthetic participants, on local processes or Dask.
+
+One task is one participant: a worker process loads the experiment once, draws the
+participant from the population (:mod:`bikesim.riders.population`) and runs its trials
+one after another through the full lockstep simulation (:func:`bikesim.sim.trial.run_trial`).
+libsumo allows one simulation per process and is not thread-safe, so every worker is a
+process of its own with one thread: a local pool of processes, or Dask distributed
+workers started with ``--nthreads 1``.
+
+Output, in the batch folder:
+
+- ``participants/<id>.parquet``: a participant's rows, written atomically when it
+  finishes; a batch run again skips the participants that have one (resume);
+- ``results.parquet``: every participant's rows in participant order, one row per trial;
+- ``trials/<id>/trial-NNN.mcap``: the trial files kept (``--mcap all``, or only the
+  failed trials' with ``failures``);
+- ``batch.json``: what the batch is (experiment, seed, participants).
+
+A participant's rows depend on the experiment, the seed and its index only, so every
+mode and worker count gives the same ``results.parquet``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Literal
+
+import orjson
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+import bikesim
+from bikesim.errors import BikesimError, InputError
+from bikesim.protocol.load import LoadedExperiment, load_experiment
+from bikesim.record.mcap import partial_path
+from bikesim.record.resume import trial_name
+from bikesim.record.session import fsync_folder
+from bikesim.review.folder import summary_record
+from bikesim.riders.population import participant_ids
+
+McapMode = Literal["all", "failures", "none"]
+MCAP_MODES: tuple[McapMode, ...] = ("all", "failures", "none")
+PLAN_COLUMNS = ("block", "block_kind", "block_index", "block_trial", "condition", "repetition")
+"""Columns of every row from the trial's plan (:meth:`TrialPlan.record`); each protocol
+factor's level is a ``factor.<name>`` column."""
+FAILED_OUTCOMES = frozenset({"aborted", "error"})
+"""Outcomes of a trial that did not run to its end (``--mcap failures`` keeps their files)."""
+
+
+def check_mcap(value: str) -> McapMode:
+    """``--mcap``, checked."""
+    for mode in MCAP_MODES:
+        if value == mode:
+            return mode
+    raise InputError(f"must be one of {', '.join(MCAP_MODES)}", field="--mcap", value=value,
+                     has_value=True)
+
+
+@dataclass(frozen=True)
+class BatchSpec:
+    """What every worker needs: the experiment file (absolute, seen by every worker), how
+    many participants the population gives, which trial files to keep, and the batch
+    folder (absolute; for kept trial files, seen by every worker too)."""
+
+    experiment: Path
+    participants: int
+    mcap: McapMode
+    out: Path
+
+
+@dataclass(frozen=True)
+class ParticipantRows:
+    """One participant's results: a row per trial, and the time its trials took [s]."""
+
+    index: int
+    participant: str
+    rows: list[dict[str, Any]]
+    plan_sha256: str
+    wall_time: float
+    simulated_time: float
+
+
+_loaded: dict[tuple[Path, int], LoadedExperiment] = {}
+_sumo_lock = threading.Lock()
+
+
+def _load(spec: BatchSpec) -> LoadedExperiment:
+    """The batch's experiment, loaded once per worker process."""
+    key = (spec.experiment, spec.participants)
+    if key not in _loaded:
+        _loaded[key] = load_experiment(spec.experiment, population_size=spec.participants)
+    return _loaded[key]
+
+
+def run_participant(spec: BatchSpec, index: int) -> ParticipantRows:
+    """Run every trial of participant ``index`` (from 0); a trial that fails is a row with
+    outcome ``error`` and its reason, and the participant goes on with the next trial."""
+    from bikesim.sim.trial import run_trial
+
+    loaded = _load(spec)
+    pid = loaded.experiment.participants[index]
+    person = loaded.people[index]
+    ridden = loaded.for_participant(pid)
+    kept = spec.out / "trials" / pid
+    # An earlier run of this participant that was cut short left files the new run replaces.
+    shutil.rmtree(kept, ignore_errors=True)
+    rows = []
+    started = time.perf_counter()
+    simulated = 0.0
+    with tempfile.TemporaryDirectory(prefix="bikesim-batch-") as scratch:
+        for plan in loaded.trials_for(pid):
+            name = trial_name(plan.index)
+            # none: no file at all (and no recording, the cheapest trial); failures: a
+            # scratch file, kept only when the trial fails.
+            path = {"all": kept / name, "failures": Path(scratch) / name, "none": None}[spec.mcap]
+            if path is not None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            meta = {"experiment": loaded.experiment.name, "participant": pid,
+                    "participant_group": person.group, "trial_index": str(plan.index)}
+            try:
+                # One SUMO per process: a Dask worker given more than one thread must
+                # still run one trial at a time.
+                with _sumo_lock:
+                    result = run_trial(ridden, plan, pid, path)
+                if isinstance(result.error, KeyboardInterrupt):
+                    raise result.error  # Ctrl-C stops the batch; its file is finished
+                summary: Mapping[str, Any] = result.summary
+                error = None if result.error is None else _describe(result.error)
+            except Exception as exc:  # a failing trial must not stop the batch
+                summary, error = {"outcome": "error", "reason": _describe(exc)}, _describe(exc)
+            row = {"participant_index": index, **summary_record(meta, summary)}
+            row.update({f"param.{key}": value for key, value in person.parameters.items()})
+            # The trial's place in the protocol and its factor levels (its conditions).
+            plan_record = plan.record()
+            row.update({key: plan_record[key] for key in PLAN_COLUMNS})
+            row.update({f"factor.{key}": value for key, value in plan.factors})
+            row["error"] = error
+            simulated += float(summary.get("duration") or 0.0)
+            row["file"] = None if path is None else _keep(spec, path, kept / name, str(row["outcome"]))
+            rows.append(row)
+    return ParticipantRows(index, pid, rows, loaded.plan_sha256(pid),
+                           time.perf_counter() - started, simulated)
+
+
+def _describe(error: BaseException) -> str:
+    return f"{type(error).__name__}: {error}"
+
+
+def _keep(spec: BatchSpec, path: Path, target: Path, outcome: str) -> str | None:
+    """Where the trial's file stays, relative to the batch folder (None when dropped)."""
+    for candidate in (path, partial_path(path)):
+        if not candidate.exists():
+            continue
+        if spec.mcap == "all" or (spec.mcap == "failures" and outcome in FAILED_OUTCOMES):
+            if candidate != target.with_name(candidate.name):
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.move(candidate, target.with_name(candidate.name))
+            return str(target.with_name(candidate.name).relative_to(spec.out))
+        candidate.unlink()
+    return None
+
+
+# The driver side ---------------------------------------------------------------------
+
+PARTICIPANTS_FOLDER = "participants"
+RESULTS_FILE = "results.parquet"
+
+
+@dataclass(frozen=True)
+class BatchReport:
+    """What a batch did: participants run now and earlier, trials, time [s]."""
+
+    out: Path
+    results: Path
+    run: int
+    skipped: int
+    trials: int
+    outcomes: dict[str, int]
+    wall_time: float
+    trial_wall_time: float
+    simulated_time: float
+
+
+ProgressCallback = Callable[[int], None]
+"""Called with the number of trials that just finished."""
+
+
+def _participant_file(out: Path, participant: str) -> Path:
+    return out / PARTICIPANTS_FOLDER / f"{participant}.parquet"
+
+
+def _write_atomically(frame: pd.DataFrame, path: Path,
+                      metadata: Mapping[str, str] | None = None) -> None:
+    """Write ``frame`` as Parquet to ``path`` through a temporary file and a rename, so that
+    a batch killed at any moment leaves either no file or a whole one."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                           b"bikesim": orjson.dumps(dict(metadata or {}))})
+    with open(temporary, "wb") as stream:
+        pq.write_table(table, stream)
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(temporary, path)
+    fsync_folder(path.parent)
+
+
+def _finished_plan_sha(path: Path) -> str | None:
+    """The plan hash a participant's finished file was run with (None when unreadable)."""
+    try:
+        metadata = pq.read_schema(path).metadata or {}
+        return str(orjson.loads(metadata[b"bikesim"])["plan_sha256"])
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def prepare(spec: BatchSpec, loaded: LoadedExperiment) -> tuple[list[int], list[int]]:
+    """(participants to run, participants finished earlier), by index; refuses a batch
+    folder that holds another study's participants."""
+    to_run, done = [], []
+    for index, pid in enumerate(participant_ids(spec.participants)):
+        path = _participant_file(spec.out, pid)
+        if not path.exists():
+            to_run.append(index)
+            continue
+        if _finished_plan_sha(path) != loaded.plan_sha256(pid):
+            raise InputError(f"holds participant {pid} of a different study (another experiment, "
+                             "seed or population); give the batch another --out", file=spec.out)
+        done.append(index)
+    return to_run, done
+
+
+def run_batch(spec: BatchSpec, *, workers: int = 1, scheduler: str | None = None,
+              loaded: LoadedExperiment | None = None,
+              progress: ProgressCallback | None = None) -> BatchReport:
+    """Run the batch's unfinished participants and write ``results.parquet``.
+
+    Local mode (no ``scheduler``) runs ``workers`` processes; distributed mode sends one
+    task per participant to the Dask scheduler at ``scheduler`` (``tcp://HOST:PORT``)."""
+    started = time.perf_counter()
+    loaded = loaded if loaded is not None else _load(spec)
+    to_run, done = prepare(spec, loaded)
+    spec.out.mkdir(parents=True, exist_ok=True)
+    (spec.out / "batch.json").write_bytes(orjson.dumps({
+        "experiment": str(spec.experiment), "name": loaded.experiment.name,
+        "seed": loaded.experiment.seed, "participants": spec.participants,
+        "bikesim_version": bikesim.__version__}, option=orjson.OPT_INDENT_2))
+    outcomes: dict[str, int] = {}
+    trials = 0
+    trial_wall = simulated = 0.0
+    results = _run_local(spec, to_run, workers) if scheduler is None else \
+        _run_distributed(spec, to_run, scheduler)
+    for finished in results:
+        frame = pd.DataFrame.from_records(finished.rows)
+        _write_atomically(frame, _participant_file(spec.out, finished.participant),
+                          {"plan_sha256": finished.plan_sha256})
+        for row in finished.rows:
+            outcomes[str(row["outcome"])] = outcomes.get(str(row["outcome"]), 0) + 1
+        trials += len(finished.rows)
+        trial_wall += finished.wall_time
+        simulated += finished.simulated_time
+        if progress is not None:
+            progress(len(finished.rows))
+    frames = [pd.read_parquet(_participant_file(spec.out, pid))
+              for pid in participant_ids(spec.participants)]
+    combined = pd.concat(frames, ignore_index=True)
+    results_path = spec.out / RESULTS_FILE
+    _write_atomically(combined, results_path, {"experiment": loaded.experiment.name,
+                                               "participants": str(spec.participants)})
+    return BatchReport(spec.out, results_path, len(to_run), len(done), trials, outcomes,
+                       time.perf_counter() - started, trial_wall, simulated)
+
+
+def _run_local(spec: BatchSpec, indices: Sequence[int], workers: int) -> Iterator[ParticipantRows]:
+    """Each participant on a pool of ``workers`` processes, yielded as they finish."""
+    if not indices:
+        return
+    # spawn: a fresh interpreter per worker, never a fork of a process that holds libsumo.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        futures: list[Future[ParticipantRows]] = [pool.submit(run_participant, spec, i)
+                                                  for i in indices]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        except BaseException:
+            # Ctrl-C or a failure: do not wait for the participants still running.
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+DASK_CONNECT_TIMEOUT = 5.0
+"""s; how long to wait for a Dask scheduler to answer, and for its first worker."""
+
+
+def _run_distributed(spec: BatchSpec, indices: Sequence[int], address: str
+                     ) -> Iterator[ParticipantRows]:
+    """Each participant as one task on the Dask cluster at ``address``."""
+    client = connect(address)
+    with contextlib.closing(client):
+        if not indices:
+            return
+        import distributed
+
+        # distributed is untyped: its calls go through Any.
+        dask_completed: Any = distributed.as_completed
+        futures = [client.submit(run_participant, spec, i, pure=False,
+                                 key=f"bikesim-participant-{i}") for i in indices]
+        try:
+            for future in dask_completed(futures):
+                yield future.result()
+        except BaseException:
+            client.cancel(futures)
+            raise
+
+
+def connect(address: str) -> Any:  # a distributed.Client
+    """A ``distributed.Client`` of the scheduler at ``address`` whose workers each run one
+    thread; a clear error within :data:`DASK_CONNECT_TIMEOUT` when none answers."""
+    import distributed
+
+    Client: Any = distributed.Client  # untyped library: calls go through Any
+    if not address.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        raise InputError("must be a Dask scheduler address such as tcp://HOST:PORT",
+                         field="--scheduler", value=address, has_value=True)
+    try:
+        client = Client(address, timeout=f"{DASK_CONNECT_TIMEOUT:g}s")
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"no Dask scheduler answers there within {DASK_CONNECT_TIMEOUT:g} s "
+                         f"({type(exc).__name__}); start one with `dask scheduler` and workers with "
+                         "`dask worker ADDRESS --nthreads 1`", field="--scheduler", value=address,
+                         has_value=True) from None
+    try:
+        client.wait_for_workers(1, timeout=DASK_CONNECT_TIMEOUT)
+    except TimeoutError:
+        client.close()
+        raise InputError(f"the Dask scheduler has no workers after {DASK_CONNECT_TIMEOUT:g} s; "
+                         "start them with `dask worker ADDRESS --nthreads 1`", field="--scheduler",
+                         value=address, has_value=True) from None
+    threads = {worker: info.get("nthreads") for worker, info in
+               client.scheduler_info()["workers"].items()}
+    crowded = [worker for worker, count in threads.items() if count != 1]
+    if crowded:
+        client.close()
+        raise BikesimError(f"Dask workers {', '.join(crowded)} run more than one thread; libsumo "
+                           "allows one simulation per process: start them with --nthreads 1")
+    return client

@@ -1,0 +1,371 @@
+"""Gap-acceptance analysis: each critical-gap estimate recovers the critical gaps of a
+synthetic population it did not see, and bad input is refused in one line.
+
+The population: two groups of 100 riders whose critical gaps are log-normal (medians
+3.0 s and 3.6 s, σ of ln 0.1). In each of 12 trials a rider is shown the gaps
+1.5, 1.75, …, 6.0 s in a random order, takes gap g with probability
+1/(1 + exp(−(g − T)/0.15)) for their own critical gap T, and stops at the first one taken;
+one trial in ten times out after three gaps.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from bikesim.errors import InputError
+from bikesim.study.analysis import (
+    RESULT_COLUMNS,
+    acceptance_curve,
+    analysis_report,
+    by_group_measures,
+    check_results,
+    judgements,
+    logistic_critical_gap,
+    plot_acceptance,
+    power_by_resampling,
+    raff_critical_gap,
+    read_results,
+    troutbeck_critical_gap,
+)
+
+GAPS = np.round(np.arange(1.5, 6.0 + 1e-9, 0.25), 2)  # s
+TRUTH = {"A": 3.0, "B": 3.6}  # median critical gap per group [s]
+SIGMA = 0.1  # of ln(critical gap)
+SCALE = 0.15  # s, spread of one rider's decisions around their critical gap
+
+
+def simulate(medians: dict[str, float], *, participants: int = 100, trials: int = 12,
+             seed: int = 1) -> pd.DataFrame:
+    """One row per trial of the synthetic population described in the module docstring."""
+    rng = np.random.default_rng(seed)
+    rows: list[dict[str, Any]] = []
+    for group, median in medians.items():
+        for i in range(participants):
+            critical = median * math.exp(SIGMA * rng.standard_normal())
+            for trial in range(trials):
+                order = rng.permutation(GAPS)
+                limit = 3 if rng.random() < 0.1 else len(order)
+                judged: list[float] = []
+                taken: list[bool] = []
+                for gap in order[:limit]:
+                    take = bool(rng.random() < 1.0 / (1.0 + math.exp(-(gap - critical) / SCALE)))
+                    judged.append(float(gap))
+                    taken.append(take)
+                    if take:
+                        break
+                went = taken[-1]
+                collisions = int(went and rng.random() < 0.05)
+                rows.append({
+                    "participant": f"{group}{i:03d}", "group": group, "trial": trial,
+                    "outcome": ("collision" if collisions else "cleared") if went else "timeout",
+                    "gaps_judged": judged, "gaps_accepted": taken,
+                    "time_to_spare": judged[-1] - 2.0 + 0.3 * rng.standard_normal() if went
+                    else math.nan,
+                    "start_delay": 0.6 + 0.2 * rng.standard_normal() if went else math.nan,
+                    "collisions": collisions,
+                })
+    return pd.DataFrame(rows)
+
+
+@pytest.fixture(scope="module")
+def pilot() -> pd.DataFrame:
+    return simulate(TRUTH)
+
+
+def by_group(table: pd.DataFrame) -> dict[str, pd.Series[Any]]:
+    return {str(row["group"]): row for _, row in table.iterrows()}
+
+
+def trial_frame(trials: list[tuple[list[float], list[bool]]], group: Any = "g") -> pd.DataFrame:
+    """A small results frame: one participant per trial."""
+    return pd.DataFrame([{"participant": f"p{i}", "group": group, "trial": 0, "outcome": "cleared",
+                          "gaps_judged": gaps, "gaps_accepted": taken, "time_to_spare": 1.0,
+                          "start_delay": 0.5, "collisions": 0}
+                         for i, (gaps, taken) in enumerate(trials)])
+
+
+# --- the judgements and the acceptance curve ---------------------------------------------
+
+def test_judgements_are_one_row_per_gap_judged(pilot: pd.DataFrame) -> None:
+    table = judgements(pilot)
+    assert list(table.columns) == ["participant", "group", "trial", "gap", "accepted"]
+    assert len(table) == sum(len(gaps) for gaps in pilot["gaps_judged"])
+    assert table["accepted"].sum() == sum(any(taken) for taken in pilot["gaps_accepted"])
+    first = pilot.iloc[0]
+    rows = table[(table["participant"] == first["participant"]) & (table["trial"] == first["trial"])]
+    assert rows["gap"].tolist() == first["gaps_judged"]
+    assert rows["accepted"].tolist() == [int(taken) for taken in first["gaps_accepted"]]
+
+
+def test_the_acceptance_curve_rises_with_the_gap(pilot: pd.DataFrame) -> None:
+    curve = acceptance_curve(pilot)
+    table = judgements(pilot)
+    for group in TRUTH:
+        rows = curve[curve["group"] == group]
+        assert rows["n"].sum() == (table["group"] == group).sum()
+        assert np.allclose(rows["gap_high"] - rows["gap_low"], 0.5)
+        share = rows["share"].to_numpy()
+        assert share[0] < 0.05 and share[-1] > 0.95
+        assert np.all(np.diff(share) > -0.03), share
+        assert np.all((rows["ci_low"] <= share) & (share <= rows["ci_high"]))
+        # The 95 % Wilson score interval, written out.
+        n, p = rows["n"].to_numpy(), share
+        centre = (p + 1.96**2 / (2 * n)) / (1 + 1.96**2 / n)
+        half = 1.96 / (1 + 1.96**2 / n) * np.sqrt(p * (1 - p) / n + 1.96**2 / (4 * n**2))
+        assert np.allclose(rows["ci_low"], centre - half, atol=1e-4)
+        assert np.allclose(rows["ci_high"], centre + half, atol=1e-4)
+    # Between the two medians the group with the shorter critical gaps accepts more.
+    middle = curve[curve["gap_low"] == 3.0].set_index("group")["share"]
+    assert middle["A"] > middle["B"] + 0.3
+
+
+# --- critical gaps -----------------------------------------------------------------------
+
+def test_the_logistic_critical_gap_is_the_median_participants(pilot: pd.DataFrame) -> None:
+    table = logistic_critical_gap(pilot)
+    for group, row in by_group(table).items():
+        assert row["note"] == ""
+        assert row["n_participants"] == 100
+        assert abs(row["t_c"] - TRUTH[group]) <= 0.1, row
+        assert row["ci_low"] <= TRUTH[group] <= row["ci_high"], row
+        assert row["t_c"] == pytest.approx(-row["beta0"] / row["beta1"])
+        assert row["ci_high"] - row["ci_low"] < 0.4
+
+
+def test_unweighted_judgements_over_represent_hesitant_riders(pilot: pd.DataFrame) -> None:
+    """Riders with long critical gaps judge more gaps per trial, so without equal
+    participant weights the 50 % point moves up."""
+    weighted = by_group(logistic_critical_gap(pilot))
+    pooled = by_group(logistic_critical_gap(pilot, equal_weights=False))
+    for group in TRUTH:
+        assert pooled[group]["t_c"] > weighted[group]["t_c"] + 0.02
+
+
+def test_a_group_without_variation_gets_a_note_not_a_crash() -> None:
+    never = trial_frame([([2.0, 3.0], [False, False]), ([4.0], [False])], group="never")
+    separated = trial_frame([([2.0, 4.0], [False, True]), ([2.5, 3.5], [False, True])],
+                            group=None)
+    table = logistic_critical_gap(pd.concat([never, separated], ignore_index=True))
+    rows = by_group(table)
+    assert set(rows) == {"never", "all"}
+    for row in rows.values():
+        assert math.isnan(row["t_c"]) and math.isnan(row["ci_low"])
+        assert row["note"]
+    assert "separation" in rows["all"]["note"]
+    assert "accepted" in rows["never"]["note"]
+
+
+def test_raff_interpolates_between_the_gaps_where_the_counts_cross() -> None:
+    """Raff (1950): accepted 3, 4, 5 s and rejected 1, 2, 3.5 s. Accepted shorter than t is
+    0 at 3 s and 1 at 3.5 s; rejected longer than t is 1 at 3 s and 0 at 3.5 s: they cross
+    halfway, at 3.25 s."""
+    frame = trial_frame([([1.0, 3.0], [False, True]), ([2.0, 4.0], [False, True]),
+                         ([3.5, 5.0], [False, True])])
+    row = by_group(raff_critical_gap(frame))["g"]
+    assert row["t_c"] == pytest.approx(3.25)
+    assert (row["n_accepted"], row["n_rejected"]) == (3, 3)
+
+
+def test_raff_recovers_the_median(pilot: pd.DataFrame) -> None:
+    """Raff (1950) on the synthetic population, to within 0.15 s."""
+    for group, row in by_group(raff_critical_gap(pilot)).items():
+        assert row["note"] == ""
+        assert abs(row["t_c"] - TRUTH[group]) <= 0.15, row
+
+
+def test_troutbeck_recovers_the_median(pilot: pd.DataFrame) -> None:
+    """Troutbeck (1992) maximum likelihood: the median within 0.15 s, the fit at the maximum
+    of the log-likelihood written out here with scipy's log-normal, and the trials it used
+    and dropped counted as the frame holds them."""
+    table = troutbeck_critical_gap(pilot)
+    for group, row in by_group(table).items():
+        assert row["note"] == ""
+        assert abs(row["median"] - TRUTH[group]) <= 0.15, row
+        assert row["ci_low"] < row["median"] < row["ci_high"]
+        assert row["ci_high"] - row["ci_low"] < 0.3
+        assert row["mean"] == pytest.approx(math.exp(row["mu"] + row["sigma"] ** 2 / 2))
+        assert 0.05 < row["sigma"] < 0.25
+        trials = pilot[pilot["group"] == group]
+        accepted: list[float] = []
+        rejected: list[float] = []
+        inconsistent = 0
+        for gaps, taken in zip(trials["gaps_judged"], trials["gaps_accepted"], strict=True):
+            if not taken[-1]:
+                continue
+            a, r = gaps[-1], max(gaps[:-1], default=0.0)
+            if a <= r:
+                inconsistent += 1
+            else:
+                accepted.append(a)
+                rejected.append(r)
+        assert row["n_trials"] == len(accepted)
+        assert row["n_dropped_inconsistent"] == inconsistent
+        assert row["n_dropped_not_accepted"] == sum(not t[-1] for t in trials["gaps_accepted"])
+
+        best = log_likelihood(row["mu"], row["sigma"], accepted, rejected)
+        for d_mu, factor in ((0.01, 1.0), (-0.01, 1.0), (0.0, 1.05), (0.0, 0.95)):
+            assert log_likelihood(row["mu"] + d_mu, row["sigma"] * factor, accepted, rejected) < best
+
+
+def log_likelihood(mu: float, sigma: float, accepted: list[float], rejected: list[float]) -> float:
+    """Σ ln(F(a) − F(r)) for log-normal critical gaps (Troutbeck 1992), by scipy."""
+    law = stats.lognorm(s=sigma, scale=math.exp(mu))
+    return float(np.sum(np.log(law.cdf(accepted) - law.cdf(rejected))))
+
+
+def test_troutbeck_drops_trials_with_a_longer_gap_rejected() -> None:
+    """Troutbeck (1992): a trial whose accepted gap is no longer than a gap it rejected
+    bounds no critical gap; it is dropped and counted, as is a trial without acceptance."""
+    frame = trial_frame([([4.0, 3.0], [False, True]), ([2.0, 3.0], [False, True]),
+                         ([2.5, 4.0], [False, True]), ([3.5], [True]), ([2.0], [False])])
+    row = by_group(troutbeck_critical_gap(frame))["g"]
+    assert (row["n_trials"], row["n_dropped_inconsistent"], row["n_dropped_not_accepted"]) == (3, 1, 1)
+    assert row["note"] == "" and 2.5 < row["median"] < 3.5
+
+
+def test_an_open_ended_gap_bounds_the_critical_gap_from_below_only() -> None:
+    """A gap no vehicle closed (NaN) has no size: the judgements leave it out, and
+    Troutbeck's likelihood takes it as infinitely long, so the trial only says the critical
+    gap exceeds the longest gap rejected."""
+    closed = [([2.0, 3.0], [False, True]), ([2.5, 3.5], [False, True]), ([3.0, 4.0], [False, True])]
+    frame = trial_frame([*closed, ([3.2, math.nan], [False, True])])
+    table = judgements(frame)
+    assert len(table) == 8 - 1 and not table["gap"].isna().any()
+    with_open = by_group(troutbeck_critical_gap(frame))["g"]
+    without = by_group(troutbeck_critical_gap(trial_frame(closed)))["g"]
+    assert with_open["n_trials"] == 4
+    assert with_open["median"] > without["median"]
+
+
+# --- per-group measures ------------------------------------------------------------------
+
+def test_by_group_measures_are_numpys(pilot: pd.DataFrame) -> None:
+    rows = by_group(by_group_measures(pilot))
+    for group in TRUTH:
+        trials = pilot[pilot["group"] == group]
+        row = rows[group]
+        for measure in ("time_to_spare", "start_delay"):
+            values = trials[measure].to_numpy()
+            values = values[~np.isnan(values)]
+            n = len(values)
+            assert row[f"{measure}_n"] == n < len(trials)
+            assert row[f"{measure}_mean"] == pytest.approx(np.mean(values))
+            assert row[f"{measure}_sd"] == pytest.approx(np.std(values, ddof=1))
+            half = stats.t.ppf(0.975, n - 1) * np.std(values, ddof=1) / math.sqrt(n)
+            assert row[f"{measure}_ci_low"] == pytest.approx(np.mean(values) - half)
+            assert row[f"{measure}_ci_high"] == pytest.approx(np.mean(values) + half)
+        collided = (trials["collisions"] > 0).to_numpy()
+        assert row["collision_trials"] == collided.sum() > 0
+        assert row["collision_rate"] == pytest.approx(collided.mean())
+        assert row["collision_ci_low"] < row["collision_rate"] < row["collision_ci_high"]
+        counts = trials["outcome"].value_counts()
+        for outcome in ("cleared", "collision", "timeout", "aborted", "error"):
+            assert row[f"outcome_{outcome}"] == counts.get(outcome, 0)
+        assert row["n_trials"] == len(trials) and row["n_participants"] == 100
+
+
+# --- design power ------------------------------------------------------------------------
+
+def test_power_is_high_for_a_big_difference(pilot: pd.DataFrame) -> None:
+    table = power_by_resampling(pilot, [50], replicates=20, seed=3)
+    row = table.iloc[0]
+    assert (row["n_participants"], row["replicates"], row["n_failed"]) == (50, 20, 0)
+    assert row["detected_share"] >= 0.9
+    assert row["ci_low"] <= row["detected_share"] <= row["ci_high"]
+
+
+def test_power_is_near_alpha_without_a_difference(pilot: pd.DataFrame) -> None:
+    """Both groups are the same riders (group A's trials, relabelled): the resampled
+    populations have equal critical gaps, so detection should be about alpha."""
+    first = pilot[pilot["group"] == "A"]
+    copy = first.assign(group="B", participant="copy-" + first["participant"])
+    table = power_by_resampling(pd.concat([first, copy], ignore_index=True), [10, 50],
+                                replicates=20, seed=4)
+    assert list(table["n_participants"]) == [10, 50]
+    assert (table["n_failed"] == 0).all()
+    assert (table["detected_share"] < 0.2).all(), table
+
+
+# --- the plot and the report -------------------------------------------------------------
+
+def test_the_acceptance_plot_is_written(pilot: pd.DataFrame, tmp_path: Path) -> None:
+    path = tmp_path / "acceptance.png"
+    plot_acceptance(pilot, path)
+    assert path.stat().st_size > 1000
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_report_holds_every_table(pilot: pd.DataFrame) -> None:
+    report = analysis_report(pilot)
+    assert set(report) == {"acceptance_curve", "logistic_critical_gap", "raff_critical_gap",
+                           "troutbeck_critical_gap", "by_group_measures"}
+    for name, table in report.items():
+        assert set(TRUTH) <= set(table["group"]), name
+
+
+def test_results_read_back_from_parquet(pilot: pd.DataFrame, tmp_path: Path) -> None:
+    path = tmp_path / "results.parquet"
+    pilot.to_parquet(path)
+    frame = read_results(path)
+    assert isinstance(frame["gaps_judged"].iloc[0], np.ndarray)
+    pd.testing.assert_frame_equal(judgements(frame), judgements(pilot))
+    assert logistic_critical_gap(frame)["t_c"].tolist() == pytest.approx(
+        logistic_critical_gap(pilot)["t_c"].tolist())
+
+
+# --- bad input ---------------------------------------------------------------------------
+
+def bad_frames() -> list[tuple[str, pd.DataFrame, str]]:
+    good = trial_frame([([2.0, 4.0], [False, True])])
+    return [
+        ("empty", pd.DataFrame(columns=list(RESULT_COLUMNS)), "no trials"),
+        ("missing columns", good.drop(columns=["gaps_accepted", "outcome"]),
+         "outcome, gaps_accepted"),
+        ("lengths differ", trial_frame([([2.0, 4.0], [True])]), "1 accepted flags"),
+        ("accepted not last", trial_frame([([2.0, 4.0], [True, False])]), "only the last"),
+        ("negative gap", trial_frame([([-1.0, 4.0], [False, True])]), "positive"),
+        ("not a list", good.assign(gaps_judged="2.0 4.0"), "must be a list"),
+        ("not numbers", good.assign(start_delay="soon"), "must be numbers"),
+    ]
+
+
+@pytest.mark.parametrize(("frame", "expected"), [(frame, expected) for _, frame, expected in bad_frames()],
+                         ids=[name for name, _, _ in bad_frames()])
+def test_a_bad_results_frame_is_refused_in_one_line(frame: pd.DataFrame, expected: str) -> None:
+    with pytest.raises(InputError) as caught:
+        check_results(frame, "batch.parquet")
+    message = str(caught.value)
+    assert message.startswith("batch.parquet: ") and expected in message and "\n" not in message
+
+
+def test_a_file_that_is_not_parquet_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "results.parquet"
+    path.write_text("participant,group\np1,A\n")
+    with pytest.raises(InputError) as caught:
+        read_results(path)
+    message = str(caught.value)
+    assert message.startswith(f"{path}: ") and "parquet" in message and "\n" not in message
+    with pytest.raises(InputError, match="cannot be read"):
+        read_results(tmp_path / "missing.parquet")
+
+
+def test_a_parquet_file_without_the_columns_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "other.parquet"
+    pd.DataFrame({"participant": ["p1"], "trial": [0]}).to_parquet(path)
+    with pytest.raises(InputError, match="lacks the column"):
+        read_results(path)
+
+
+def test_power_needs_exactly_two_groups(pilot: pd.DataFrame) -> None:
+    third = pilot[pilot["group"] == "A"].assign(group="C")
+    with pytest.raises(InputError) as caught:
+        power_by_resampling(pd.concat([pilot, third]), [10], replicates=2, seed=0)
+    assert "exactly two groups, not 3" in str(caught.value)
+    assert "\n" not in str(caught.value)
