@@ -1,16 +1,24 @@
 """What pedal and handlebar units share: one packed state buffer per unit whose last two
 parts are the outputs ``out`` and the running fidelity sums ``stats``
-(:mod:`bikesim.rig.packing` says why one buffer)."""
+(:mod:`bikesim.rig.packing` says why one buffer), and resting.
+
+A unit at rest (the rider not pushing, the bicycle at the kerb) still counts its ticks:
+its controller's loop clock, the write index of its latency's delay line and the number
+of ticks in its fidelity sums advance, and nothing else changes. :meth:`RigUnit.rest_step`
+finds such a rest, and :meth:`RigUnit.fast_forward` then advances those clocks over any
+number of ticks at once, to exactly the state that stepping them one by one gives.
+"""
 
 from __future__ import annotations
 
 from abc import ABC
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
 import numpy.typing as npt
 
-from bikesim.rig.fidelity import new_stats
+from bikesim.rig.fidelity import F_EST_TICKS, F_TICKS, new_stats
 from bikesim.rig.packing import pack
 
 FloatArray = npt.NDArray[np.float64]
@@ -29,9 +37,14 @@ class RigUnit(ABC):
         self._S: FloatArray = np.zeros(0)  # the packed state, laid out by _load_state
         self._views: list[FloatArray] = []
 
-    def _load_state(self, parts: list[FloatArray]) -> list[FloatArray]:
+    def _load_state(self, parts: list[FloatArray], *, tick: int, loop: int,
+                    ring: tuple[int, int] | None = None) -> list[FloatArray]:
         """Pack the state parts (the unit's own first, ``out`` and ``stats`` last) into the one
-        state buffer, in place after the first time so that views stay valid; returns the views."""
+        state buffer, in place after the first time so that views stay valid; returns the views.
+
+        The unit's clocks: ``tick``, the index of its tick counter in its own part; ``loop``,
+        its controller's loop period [ticks]; ``ring``, (the part, the number of samples) of
+        its latency's delay line, whose first slot is its write index."""
         buffer, views = pack([*parts, np.zeros(len(self.OUTPUT_NAMES)), new_stats()])
         if self._S.shape != buffer.shape:
             self._S = buffer
@@ -40,7 +53,50 @@ class RigUnit(ABC):
             self.stats = views[-1]
         else:
             self._S[:] = buffer
+        starts = buffer[1:1 + len(views)].astype(int)
+        stats = int(starts[-1])
+        self._counters = np.array([int(starts[0]) + tick, stats + F_TICKS, stats + F_EST_TICKS])
+        self._ring = (0, 0) if ring is None or ring[1] == 0 else (int(starts[ring[0]]), ring[1])
+        still = np.ones(buffer.shape[0], dtype=bool)
+        still[self._counters] = False
+        still[self._ring[0]] = still[self._ring[0]] and self._ring[1] == 0
+        self._still = still
+        # Every sample of the delay line and every phase of the loop must have been seen
+        # unchanged before the unit is known to rest.
+        self._rest_window = max(1, loop, ring[1] if ring is not None else 0)
+        self._unchanged_ticks = 0
+        self._per_tick: list[tuple[int, float]] = []
         return self._views
+
+    def rest_step(self, step: Callable[[], object]) -> bool:
+        """Run ``step`` (one tick with the unit's inputs at rest) and tell whether the unit now
+        rests: for a whole window of ticks (its loop period, its delay line's length) nothing
+        but its clocks changed."""
+        before = self._S.copy()
+        step()
+        if np.array_equal(before[self._still], self._S[self._still]):
+            self._unchanged_ticks += 1
+            self._per_tick = [(int(slot), float(self._S[slot] - before[slot]))
+                              for slot in self._counters]
+        else:
+            self._unchanged_ticks = 0
+        return self._unchanged_ticks >= self._rest_window
+
+    def fast_forward(self, ticks: int) -> None:
+        """Advance a resting unit by ``ticks`` ticks at once (see the module)."""
+        if ticks <= 0:
+            return
+        S = self._S
+        # Three scalars: plain indexing is several times cheaper than numpy's fancy indexing.
+        for slot, per_tick in self._per_tick:
+            S[slot] += ticks * per_tick
+        slot, size = self._ring
+        if size:
+            S[slot] = (int(S[slot]) + ticks) % size
+
+    def moved(self) -> None:
+        """The unit's inputs moved it: it no longer rests."""
+        self._unchanged_ticks = 0
 
     def outputs(self) -> dict[str, float]:
         """``out`` by field name (for logging)."""

@@ -66,8 +66,9 @@ class Component(ABC):
     """True while a step with unchanged inputs would change nothing (a bicycle held at
     the kerb). The master then steps the component only at ticks where one of its
     inputs may have changed, so a trial spent waiting for a gap costs little. A
-    component changes it through :meth:`set_resting` and, once stepped with inputs
-    that move it, must clear it in that same step."""
+    component changes it through :meth:`set_resting`; it declares a rest only in a
+    step that put nothing new on the bus, puts nothing new there while resting, and,
+    once stepped with inputs that move it, must clear it in that same step."""
 
     def __init__(self, period_s: float) -> None:
         self.period_s = period_s

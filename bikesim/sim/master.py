@@ -32,8 +32,9 @@ class Master:
 
     A component that is :attr:`~bikesim.sim.component.Component.resting` is
     stepped only where an input may have changed: at ticks where a writer of one
-    of its reads earlier in role order steps, or one later in role order stepped
-    the tick before, and at ticks where a scheduled action fired. Ticks at which
+    of its reads earlier in role order steps, or one later in role order and not
+    resting itself stepped the tick before, and at ticks where a scheduled action
+    fired. Ticks at which
     nothing steps and no action is due are skipped. No result changes: every
     skipped step would have been a no-op.
     """
@@ -77,7 +78,10 @@ class Master:
                 for writer in self._writers[component.name]:
                     if self.components.index(writer) < order:
                         woken = [w or d for w, d in zip(woken, due[writer.name], strict=True)]
-                    else:  # a later writer's output is seen from the next tick on
+                    elif not writer.resting:
+                        # A later writer's output is seen from the next tick on. A resting
+                        # one puts nothing new on the bus (it declared its rest in a step
+                        # that did not, and the tick it wakes the schedule is rebuilt).
                         woken = [w or k % writer.period_ticks == 0 for k, w in enumerate(woken)]
                 ticks = [t and w for t, w in zip(ticks, woken, strict=True)]
             due[component.name] = ticks

@@ -36,6 +36,7 @@ from bikesim.rig.handlebars.base import (
     C_C,
     C_DT,
     C_J,
+    C_LOOP,
     COMMON_PARAMS,
     COMMON_STATE,
     H_CURRENT,
@@ -45,6 +46,7 @@ from bikesim.rig.handlebars.base import (
     Y_ANGLE,
     Y_CMD,
     Y_RATE,
+    Y_TICK,
     HandlebarUnit,
 )
 from bikesim.rig.handlebars.sensing import (
@@ -178,7 +180,9 @@ class DcMotorHandlebar(HandlebarUnit):
         s = new_state(COMMON_STATE + 1, angle)
         start_quantised(self._p, s)
         gap = np.array([0.5 * self.params.gear.backlash, 0.0])
-        self._s, *_ = self._load_state([s, new_motor_state(), gap, new_delay(self._latency, angle)])
+        self._s, *_ = self._load_state([s, new_motor_state(), gap, new_delay(self._latency, angle)],
+                                        tick=Y_TICK, loop=int(self._p[C_LOOP]),
+                                        ring=(3, self._latency))
 
     def step(self, rider_torque: float, required_torque: float) -> float:
         return float(dc_motor_step(self._P, self._S, rider_torque, required_torque))

@@ -31,6 +31,7 @@ from bikesim.rig.handlebars.base import (
     C_DT,
     C_IDEAL,
     C_J,
+    C_LOOP,
     COMMON_PARAMS,
     COMMON_STATE,
     H_COIL,
@@ -42,6 +43,7 @@ from bikesim.rig.handlebars.base import (
     Y_CMD,
     Y_RATE,
     Y_RATE_F,
+    Y_TICK,
     HandlebarUnit,
 )
 from bikesim.rig.handlebars.sensing import (
@@ -125,7 +127,12 @@ def mr_clutch_tick(p: FloatArray, s: FloatArray, qp: FloatArray, delay: FloatArr
         s[Y_CMD] = cmd
         wanted = min(max(cmd, -limit), limit)
         rate = s[Y_RATE] if p[C_IDEAL] != 0.0 else s[Y_RATE_F]
-        if wanted * rate < 0.0 and abs(rate) > p[M_STILL]:
+        if wanted == 0.0:
+            # Nothing to render: the motor keeps what it was doing (at the start: stands
+            # still). Sent ahead in the direction of no torque, its clutch's residual
+            # (coil-off) yield would drag a resting bar away.
+            pass
+        elif wanted * rate < 0.0 and abs(rate) > p[M_STILL]:
             s[Z_MODE] = -1.0  # passive: motor stopped, the clutch a damper
             s[Z_TARGET] = 0.0
         else:
@@ -184,7 +191,9 @@ class MRClutchHandlebar(HandlebarUnit):
     def reset(self, angle: float = 0.0) -> None:
         s = new_state(COMMON_STATE + 4, angle)
         start_quantised(self._p, s)
-        self._s, *_ = self._load_state([s, new_delay(self._latency, angle)])
+        self._s, *_ = self._load_state([s, new_delay(self._latency, angle)],
+                                        tick=Y_TICK, loop=int(self._p[C_LOOP]),
+                                        ring=(1, self._latency))
 
     def step(self, rider_torque: float, required_torque: float) -> float:
         return float(mr_clutch_step(self._P, self._S, rider_torque, required_torque))

@@ -22,6 +22,7 @@ from bikesim.rig.handlebars.base import (
     C_C,
     C_DT,
     C_J,
+    C_LOOP,
     COMMON_PARAMS,
     COMMON_STATE,
     H_DESIRED,
@@ -29,6 +30,7 @@ from bikesim.rig.handlebars.base import (
     Y_ANGLE,
     Y_CMD,
     Y_RATE,
+    Y_TICK,
     HandlebarUnit,
 )
 from bikesim.rig.handlebars.sensing import (
@@ -125,7 +127,9 @@ class PassiveSpringHandlebar(HandlebarUnit):
     def reset(self, angle: float = 0.0) -> None:
         s = new_state(COMMON_STATE, angle)
         start_quantised(self._p, s)
-        self._s, *_ = self._load_state([s, new_delay(self._latency, angle)])
+        self._s, *_ = self._load_state([s, new_delay(self._latency, angle)],
+                                        tick=Y_TICK, loop=int(self._p[C_LOOP]),
+                                        ring=(1, self._latency))
 
     def step(self, rider_torque: float, required_torque: float) -> float:
         return float(passive_step(self._P, self._S, rider_torque, required_torque))

@@ -250,11 +250,13 @@ class FlywheelDrag(PedalUnit):
         p[K_IDEAL] = 1.0 if params.is_ideal else 0.0
         self._P, (self._p, self._mp) = pack([p, params.motor.array(dt)])
         self._latency = latency
+        self._loop = loop
         self.reset()
 
     def reset(self) -> None:
         self._s, self._ms, *_ = self._load_state([np.zeros(7), new_motor_state(),
-                                                  delay_line(self._latency)])
+                                                  delay_line(self._latency)],
+                                                 tick=X_TICK, loop=self._loop, ring=(2, self._latency))
 
     def step(self, rider_torque: float, brake_force: float = 0.0, model_speed: float = 0.0,
              model_accel: float = 0.0) -> float:

@@ -237,6 +237,7 @@ class MotorGenerator(PedalUnit):
         self.params = params
         self.vehicle = vehicle
         loop, _ = params.timing.ticks(dt)
+        self._loop = loop
         j = params.crank_inertia
         p = np.zeros(14)
         p[K_DT] = dt
@@ -259,7 +260,8 @@ class MotorGenerator(PedalUnit):
 
     def reset(self) -> None:
         self._s, self._ms, *_ = self._load_state([np.zeros(10), new_motor_state(),
-                                                  np.zeros(OBSERVER_STATE)])
+                                                  np.zeros(OBSERVER_STATE)],
+                                                 tick=X_TICK, loop=self._loop)
 
     def step(self, rider_torque: float, brake_force: float, model_speed: float,
              model_accel: float) -> float:

@@ -216,6 +216,7 @@ class ServoBrake(PedalUnit):
         self.params = params
         self.vehicle = vehicle
         loop, _ = params.timing.ticks(dt)
+        self._loop = loop
         inertia = params.total_inertia
         p = np.zeros(11)
         p[K_DT] = dt
@@ -235,7 +236,8 @@ class ServoBrake(PedalUnit):
 
     def reset(self) -> None:
         self._s, self._ms, *_ = self._load_state([np.zeros(10), new_motor_state(),
-                                                  np.zeros(OBSERVER_STATE)])
+                                                  np.zeros(OBSERVER_STATE)],
+                                                 tick=X_TICK, loop=self._loop)
 
     def step(self, rider_torque: float, brake_force: float, model_speed: float,
              model_accel: float) -> float:
