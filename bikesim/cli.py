@@ -457,10 +457,12 @@ def _review_file(path: Path, plot: Path | None, export: Path | None, fmt: str) -
     from bikesim.review.tables import (
         CLOSEST_COLUMNS,
         COLLISION_COLUMNS,
+        FIDELITY_COLUMNS,
         GAP_COLUMNS,
         RESULT_COLUMNS,
         closest_rows,
         collision_rows,
+        fidelity_rows,
         gap_rows,
         result_row,
     )
@@ -482,6 +484,12 @@ def _review_file(path: Path, plot: Path | None, export: Path | None, fmt: str) -
     for row in closest_rows(summary):
         closest.add_row(*row)
     stdout.print(closest)
+    fidelity = fidelity_rows(summary)
+    if fidelity:
+        rendered = Table(*FIDELITY_COLUMNS, title="rig and platform fidelity")
+        for row in fidelity:
+            rendered.add_row(*row)
+        stdout.print(rendered)
     collisions = collision_rows(summary)
     if collisions:
         found = Table(*COLLISION_COLUMNS, title="collisions")

@@ -22,6 +22,7 @@ from bikesim.protocol.protocol import (
 )
 from bikesim.riders.population import PopulationSettings
 from bikesim.rig.platform.settings import PlatformSettings
+from bikesim.rig.settings import RigSettings
 from bikesim.traffic.streams import GapDefinition, VehicleTypeName
 
 
@@ -402,8 +403,9 @@ class Experiment(StrictModel):
     ``trials`` (each listed, run in order: the simplest protocol, one fixed block) or
     ``protocol`` (:class:`~bikesim.protocol.protocol.ProtocolSettings`, inline or the path
     of a protocol file found from the experiment's folder upwards), exactly one.
-    ``platform``: the motion platform under the rider, if any
-    (:mod:`bikesim.rig.platform.settings`). ``population``: the synthetic participants of
+    ``rig``: the simulator's pedal and handlebar units between the rider and the bicycle
+    (:mod:`bikesim.rig.settings`), if any. ``platform``: the motion platform under the
+    rider, if any (:mod:`bikesim.rig.platform.settings`). ``population``: the synthetic participants of
     a batch study (:mod:`bikesim.riders.population`), whose groups draw the rider's
     parameters per participant; ``bikesim run`` rides the listed participants with the
     ``rider`` section as it is.
@@ -421,6 +423,7 @@ class Experiment(StrictModel):
                                                  max_length=10000)
     trials: Annotated[list[TrialSettings], Field(min_length=1, max_length=10000)] | None = None
     protocol: ProtocolReference | None = None
+    rig: RigSettings | None = None
     platform: PlatformSettings | None = None
     population: PopulationSettings | None = None
     output: OutputSettings = OutputSettings()

@@ -281,6 +281,8 @@ def load_experiment(path: Path, *, population_size: int | None = None) -> Loaded
     if experiment.bicycle is not None:
         bicycle = PRESETS[experiment.bicycle.preset].with_overrides(**experiment.bicycle.overrides())
         lateral = _lateral_params(document, experiment)
+    if experiment.rig is not None:
+        _check_rig(document, experiment, bicycle, clock.dt)
     if experiment.motorcycle is not None:
         motorcycle = _motorcycle(document, experiment.motorcycle)
         # The footprint left out is the geometry's: write it in, so that the resolved
@@ -600,6 +602,41 @@ def _lateral_params(document: YamlDocument, experiment: Experiment) -> WhipplePa
         field = exc.field or ""
         raise document.error(exc.problem, ("bicycle", "lateral", "overrides", field),
                              value=settings.overrides.get(field)) from None
+
+
+def _check_rig(document: YamlDocument, experiment: Experiment, bicycle: LongitudinalParams | None,
+               dt: float) -> None:
+    """Build the rig's units once, so that what their settings' bounds cannot check (a loop
+    period that is no whole number of ticks, a current loop too fast for the motor) is
+    refused at its place in the file."""
+    from bikesim.rig.build import build_handlebar, build_pedal
+
+    rig = experiment.rig
+    if rig is None:
+        return
+    if bicycle is None:
+        raise document.error("the rig's pedal and handlebar units are a bicycle's; this experiment "
+                             "rides a motorcycle", ("rig",), has_value=False)
+    lateral_settings = experiment.bicycle.lateral if experiment.bicycle is not None else None
+    if (rig.handlebar is not None and lateral_settings is not None
+            and "steer_input" in lateral_settings.model_fields_set
+            and lateral_settings.steer_input == "torque"):
+        raise document.error("a handlebar unit steers the bicycle by the angle it measures; set it "
+                             "to angle or leave it out", ("bicycle", "lateral", "steer_input"),
+                             value="torque")
+    pedal, handlebar = rig.pedal, rig.handlebar
+    try:
+        part = "pedal"
+        if pedal is not None:
+            build_pedal(pedal, bicycle, dt)
+        part = "handlebar"
+        if handlebar is not None:
+            build_handlebar(handlebar, dt)
+    except InputError as exc:
+        field = exc.field or ""
+        loc: tuple[str, ...] = ("rig", part, *(("timing",) if field in ("loop_period", "latency")
+                                               else ()), *((field,) if field else ()))
+        raise document.error(exc.problem, loc, value=exc.value, has_value=exc.has_value) from None
 
 
 def _check_timing(document: YamlDocument, experiment: Experiment) -> Clock:

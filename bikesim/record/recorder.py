@@ -35,11 +35,14 @@ def _tuple_getter(keys: tuple[str, ...]) -> Callable[[SignalBus], tuple[Any, ...
 @dataclass(frozen=True, slots=True)
 class BusChannel:
     """A channel sampled from the bus at the logging rate: its message's field
-    ``fields[i]`` is the bus signal ``signals[i]``."""
+    ``fields[i]`` is the bus signal ``signals[i]``, or, with ``source``, item ``i`` of what
+    ``source()`` returns (a component's own outputs, sampled without putting them on the
+    bus every tick)."""
 
     spec: channels.ChannelSpec
     fields: tuple[str, ...]
-    signals: tuple[str, ...]
+    signals: tuple[str, ...] = ()
+    source: Callable[[], tuple[Any, ...]] | None = None
 
     @classmethod
     def of_prefix(cls, spec: channels.ChannelSpec, prefix: str, fields: tuple[str, ...]) -> BusChannel:
@@ -56,7 +59,9 @@ class _Sampled:
     def __init__(self, bus_channel: BusChannel, channel: Any) -> None:
         self.channel = channel
         self.fields = bus_channel.fields
-        self.values_of = _tuple_getter(bus_channel.signals)
+        source = bus_channel.source
+        self.values_of = (_tuple_getter(bus_channel.signals) if source is None
+                          else lambda _bus: source())
         self.values: tuple[Any, ...] = ()
         self.encoded = b""
 

@@ -99,6 +99,38 @@ def collision_rows(summary: Mapping[str, Any]) -> list[list[str]]:
             for source, event in found]
 
 
+FIDELITY_COLUMNS = ("part", "unit", "measure", "value")
+_FIDELITY_UNITS = {"torque": "N·m", "time": "s", "mass": "kg", "inertia": "kg·m²"}
+
+
+def _fidelity_unit(part: str, measure: str) -> str:
+    if "speed" in measure:
+        return "m/s" if part == "pedal" else "rad/s"
+    if "relative" in measure:
+        return "-"
+    return next((unit for word, unit in _FIDELITY_UNITS.items() if word in measure), "")
+FIDELITY_PARTS = {"rig_pedal": "pedal", "rig_handlebar": "handlebar", "platform": "platform"}
+"""The summary's entries of the rig's units and the motion platform, as a review names them."""
+
+
+def fidelity_rows(summary: Mapping[str, Any]) -> list[list[str]]:
+    """How faithfully the rig's units and the platform rendered the model: every numeric
+    measure of their summary entries (units as the entries' field names and
+    :class:`bikesim.rig.fidelity.Fidelity` say)."""
+    rows = []
+    for key, part in FIDELITY_PARTS.items():
+        entry = summary.get(key)
+        if not isinstance(entry, Mapping):
+            continue
+        unit = str(entry.get("unit", entry.get("kind", "—")))
+        for measure, value in entry.items():
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                continue
+            suffix = _fidelity_unit(part, measure)
+            rows.append([part, unit, f"{measure} [{suffix}]" if suffix else measure, f"{value:.6g}"])
+    return rows
+
+
 FOLDER_COLUMNS = ("experiment", "participant", "trial", "outcome", "accepted gap (designed→achieved)",
                   "start delay", "crossing time", "time to spare", "min distance", "min TTC")
 

@@ -24,6 +24,9 @@ from bikesim.record.recorder import SceneSetup, TrialRecorder
 from bikesim.riders.critical_gap import CriticalGapParams, CriticalGapRider
 from bikesim.riders.motorcycle_controls import LaunchCruise, PathSteering, StraightPath
 from bikesim.riders.motorcycle_rider import CriticalGapMotorcyclist, MotorcyclistParams
+from bikesim.rig.build import build_handlebar, build_pedal
+from bikesim.rig.component import RigHandlebar, RigPedal
+from bikesim.rig.handlebars.dc_motor import Eq28Decomposition
 from bikesim.rig.platform.component import PlatformComponent
 from bikesim.sim.clock import seconds_to_ns
 from bikesim.sim.component import Component, TrialContext
@@ -38,7 +41,7 @@ from bikesim.traffic.network import read_lanes
 from bikesim.traffic.streams import PlannedVehicle, plan_stream
 from bikesim.traffic.sumo import EGO_ID, SumoSimulation, sumo_version
 from bikesim.traffic.witness import read_witness, witness_options
-from bikesim.vehicles.bicycle import BicycleLongitudinal, WhippleBicycle
+from bikesim.vehicles.bicycle import BicycleInputs, BicycleLongitudinal, WhippleBicycle
 from bikesim.vehicles.lateral import WhippleLateral
 from bikesim.vehicles.motorcycle_vehicle import MotorcycleVehicle
 
@@ -67,17 +70,63 @@ def planned_vehicles(loaded: LoadedExperiment, plan: TrialPlan) -> list[PlannedV
         design, loaded.scenario.crossing(design.lane).conflict_lane_pos, step_ns)]
 
 
-def _bicycle(loaded: LoadedExperiment) -> BicycleLongitudinal:
-    """The straight-line bicycle, or the leaning one when the experiment asks for it."""
+def _bicycle(loaded: LoadedExperiment, rig: _Rig) -> BicycleLongitudinal:
+    """The straight-line bicycle, or the leaning one when the experiment asks for it, driven
+    through the rig's units when there are any."""
     settings = loaded.experiment.bicycle
     if settings is None or loaded.bicycle is None:
         raise BikesimError("the experiment has no bicycle")
     dt = loaded.clock.dt
+    inputs = rig.inputs()
     if loaded.lateral is None or settings.lateral is None:
-        return BicycleLongitudinal(loaded.bicycle, loaded.scenario.path, dt, settings.integrator)
+        return BicycleLongitudinal(loaded.bicycle, loaded.scenario.path, dt, settings.integrator,
+                                   inputs=inputs)
+    # A handlebar unit measures the bar's angle, which steers the model.
+    steer_input = "angle" if rig.handlebar is not None else settings.lateral.steer_input
     return WhippleBicycle(loaded.bicycle, loaded.scenario.path, dt, WhippleLateral(loaded.lateral),
-                          length=settings.length, steer_input=settings.lateral.steer_input,
-                          integrator=settings.integrator)
+                          length=settings.length, steer_input=steer_input,
+                          integrator=settings.integrator, inputs=inputs)
+
+
+@dataclass(frozen=True)
+class _Rig:
+    """The experiment's rig units in the loop (either may be None)."""
+
+    pedal: RigPedal | None
+    handlebar: RigHandlebar | None
+
+    def inputs(self) -> BicycleInputs:
+        """The bus signals the bicycle reads through these units."""
+        pedal, handlebar = self.pedal, self.handlebar
+        return BicycleInputs(
+            pedal_torque="rider.pedal_torque" if pedal is None else "rig.pedal.torque",
+            speed="rig.pedal.speed" if pedal is not None and pedal.speed_source else None,
+            steer=(("rider.steer_angle", "rider.steer_rate", "rider.steer_accel") if handlebar is None
+                   else ("rig.handlebar.angle", "rig.handlebar.rate", "rig.handlebar.accel")))
+
+    @property
+    def components(self) -> tuple[RigPedal | RigHandlebar, ...]:
+        return tuple(unit for unit in (self.pedal, self.handlebar) if unit is not None)
+
+
+def _rig(loaded: LoadedExperiment, rider_steers: bool) -> _Rig:
+    """The pedal and handlebar units of the experiment's ``rig`` for the participant's
+    bicycle (none without a rig section)."""
+    settings = loaded.experiment.rig
+    if settings is None or loaded.bicycle is None:
+        return _Rig(None, None)
+    dt = loaded.clock.dt
+    pedal = None if settings.pedal is None else RigPedal(build_pedal(settings.pedal, loaded.bicycle, dt),
+                                                         dt)
+    handlebar = None
+    if settings.handlebar is not None:
+        leaning = loaded.lateral is not None and loaded.experiment.bicycle is not None \
+            and loaded.experiment.bicycle.lateral is not None
+        steer_inertia = Eq28Decomposition(loaded.lateral).steer_inertia if (
+            leaning and loaded.lateral is not None) else 0.0
+        handlebar = RigHandlebar(build_handlebar(settings.handlebar, dt, steer_inertia), dt,
+                                 renders=leaning, hands=rider_steers)
+    return _Rig(pedal, handlebar)
 
 
 @dataclass(frozen=True)
@@ -88,6 +137,8 @@ class _Ridden:
     vehicle: Component
     length: float
     width: float
+    rig: tuple[RigPedal | RigHandlebar, ...] = ()
+    """The rig's pedal and handlebar units between them, if any."""
 
 
 def _rider_and_vehicle(loaded: LoadedExperiment) -> _Ridden:
@@ -116,7 +167,8 @@ def _rider_and_vehicle(loaded: LoadedExperiment) -> _Ridden:
                           rider.max_cadence_rpm, torque_ripple=rider.torque_ripple,
                           decision_noise=rider.decision_noise, start_delay=rider.start_delay),
         crossings, rider.period, steering=loaded.steering, balance_noise=rider.balance_noise)
-    return _Ridden(cyclist, _bicycle(loaded), settings.length, settings.width)
+    rig = _rig(loaded, rider_steers="rider.steer_torque" in cyclist.writes)
+    return _Ridden(cyclist, _bicycle(loaded, rig), settings.length, settings.width, rig.components)
 
 
 def _platform(loaded: LoadedExperiment, vehicle: Component) -> PlatformComponent | None:
@@ -220,9 +272,11 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                                  round(experiment.output.log_rate_hz
                                        / experiment.output.scene_rate_hz),
                                  platform=platform is not None),
-                extra_channels=() if platform is None else platform.bus_channels())
+                extra_channels=(*(unit.bus_channel() for unit in ridden.rig),
+                                *(() if platform is None else platform.bus_channels())))
             components = [
                 ridden.rider,
+                *ridden.rig,
                 ridden.vehicle,
                 *(() if platform is None else (platform,)),
                 traffic,

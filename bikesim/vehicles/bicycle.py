@@ -8,6 +8,7 @@ planar motion from the Whipple model, steered by torque or by angle.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -34,6 +35,18 @@ from bikesim.vehicles.longitudinal import (
 TWO_PI = 2.0 * math.pi
 
 SteerInput = Literal["torque", "angle"]
+
+
+@dataclass(frozen=True, slots=True)
+class BicycleInputs:
+    """Which bus signals drive a bicycle: the pedal torque [N·m at the crank] (the rider's,
+    or a pedal unit's estimate of it), the speed [m/s] when a rig's flywheel makes it (None:
+    the model integrates its own), and the measured steer angle [rad], rate [rad/s] and
+    acceleration [rad/s²] when steered by angle (a handlebar unit's, or the rider's)."""
+
+    pedal_torque: str = "rider.pedal_torque"
+    speed: str | None = None
+    steer: tuple[str, str, str] = ("rider.steer_angle", "rider.steer_rate", "rider.steer_accel")
 """``torque``: the rider applies a steer torque (synthetic riders); ``angle``: the
 steer angle is measured (a rig's handlebar) and the required torque is an output."""
 
@@ -65,10 +78,18 @@ class BicycleLongitudinal(Component):
                               "rider.rear_brake_force")
 
     def __init__(self, params: LongitudinalParams, path: RiderPath, period_s: float,
-                 integrator: Integrator = "rk4", *, crank_angle: float = math.pi / 4) -> None:
+                 integrator: Integrator = "rk4", *, crank_angle: float = math.pi / 4,
+                 inputs: BicycleInputs = BicycleInputs()) -> None:
         """``crank_angle``: where the right crank starts [rad from top dead centre]; the
-        default, 45° forward, is where riders put the pedal to push off."""
+        default, 45° forward, is where riders put the pedal to push off. ``inputs``: the
+        signals it reads; with a speed signal the speed is the rig's and the position
+        follows it by the trapezoidal rule."""
         super().__init__(period_s)
+        self.inputs = inputs
+        self._pedal = inputs.pedal_torque
+        self._speed_signal = inputs.speed
+        self.reads = (inputs.pedal_torque, "rider.front_brake_force", "rider.rear_brake_force",
+                      *(() if inputs.speed is None else (inputs.speed,)))
         self.initial_crank_angle = crank_angle % TWO_PI
         self.params = params
         self.model = LongitudinalModel(params)
@@ -92,9 +113,11 @@ class BicycleLongitudinal(Component):
 
     def step(self, tick: int) -> None:
         bus = self.bus
-        torque = bus["rider.pedal_torque"]
+        torque = bus[self._pedal]
         previous_speed = self.speed
-        if torque <= 0.0 and previous_speed == 0.0 and self._rest_is_published and self._holds_at_rest:
+        given = math.nan if self._speed_signal is None else bus[self._speed_signal]
+        if (torque <= 0.0 and previous_speed == 0.0 and self._rest_is_published and self._holds_at_rest
+                and not given > 0.0):
             self.set_resting(True)
             return  # held at rest with no drive: nothing on the bus would change
         if self.resting:
@@ -102,8 +125,12 @@ class BicycleLongitudinal(Component):
         drive = self.model.drive_force(torque)
         s0 = self.s
         brake = bus["rider.front_brake_force"] + bus["rider.rear_brake_force"]
-        self.s, self.speed = advance(self.model.constants, s0, previous_speed, drive, brake,
-                                     self.period_s, 0.0, self._rk4)
+        if given == given:  # the rig's flywheel makes the speed
+            self.speed = given
+            self.s = s0 + 0.5 * (previous_speed + given) * self.period_s
+        else:
+            self.s, self.speed = advance(self.model.constants, s0, previous_speed, drive, brake,
+                                         self.period_s, 0.0, self._rk4)
         if torque > 0.0:
             self._turn_cranks(self.s - s0)
         self._rest_is_published = self.speed == 0.0 and previous_speed == 0.0
@@ -145,19 +172,18 @@ class WhippleBicycle(BicycleLongitudinal):
 
     def __init__(self, params: LongitudinalParams, path: RiderPath, period_s: float,
                  lateral: WhippleLateral, *, length: float, steer_input: SteerInput = "torque",
-                 integrator: Integrator = "rk4") -> None:
-        super().__init__(params, path, period_s, integrator)
+                 integrator: Integrator = "rk4", inputs: BicycleInputs = BicycleInputs()) -> None:
+        super().__init__(params, path, period_s, integrator, inputs=inputs)
         self.lateral = lateral
         self.steer_input: SteerInput = steer_input
         # From the rear contact to the front of the footprint: the rear tyre
         # sticks out behind the contact by its radius.
         self.front_reach = length - lateral.params.rR
-        steering = (("rider.steer_torque",) if steer_input == "torque"
-                    else ("rider.steer_angle", "rider.steer_rate", "rider.steer_accel"))
+        steering = ("rider.steer_torque",) if steer_input == "torque" else inputs.steer
+        self._angle, self._rate, self._accel = inputs.steer
         self._published = _PUBLISHED if steer_input == "torque" else _PUBLISHED_BY_ANGLE
         self.writes = tuple(self._published)
-        self.reads = (*BicycleLongitudinal.reads, *steering, "rider.lean_torque",
-                      "rider.upright_support")
+        self.reads = (*self.reads, *steering, "rider.lean_torque", "rider.upright_support")
         self._path_constants = np.array([period_s, path.heading, path.start_x, path.start_y,
                                          self._cos, self._sin, self.front_reach,
                                          self._metres_per_crank_radian])
@@ -186,12 +212,13 @@ class WhippleBicycle(BicycleLongitudinal):
 
     def step(self, tick: int) -> None:
         bus = self.bus
-        torque = bus["rider.pedal_torque"]
+        torque = bus[self._pedal]
         supported = bus["rider.upright_support"]
         state = self._state
         speed0 = state[_SPEED]
+        given = math.nan if self._speed_signal is None else bus[self._speed_signal]
         if (torque <= 0.0 and speed0 == 0.0 and supported and self._rest_is_published
-                and self._holds_at_rest):
+                and self._holds_at_rest and not given > 0.0):
             self.set_resting(True)
             return  # held upright at rest: nothing on the bus would change
         if self.resting:
@@ -199,13 +226,12 @@ class WhippleBicycle(BicycleLongitudinal):
         brake = bus["rider.front_brake_force"] + bus["rider.rear_brake_force"]
         if self.steer_input == "torque":
             _step_whipple(self._path_constants, self.model.constants, self.lateral.constants,
-                          state, torque, brake, supported, False, bus["rider.lean_torque"],
+                          state, torque, brake, given, supported, False, bus["rider.lean_torque"],
                           bus["rider.steer_torque"], 0.0, 0.0, 0.0, self._rk4)
         else:
             _step_whipple(self._path_constants, self.model.constants, self.lateral.constants,
-                          state, torque, brake, supported, True, bus["rider.lean_torque"], 0.0,
-                          bus["rider.steer_angle"], bus["rider.steer_rate"],
-                          bus["rider.steer_accel"], self._rk4)
+                          state, torque, brake, given, supported, True, bus["rider.lean_torque"], 0.0,
+                          bus[self._angle], bus[self._rate], bus[self._accel], self._rk4)
         self._rest_is_published = state[_SPEED] == 0.0 and speed0 == 0.0 and supported
         self._publish_state()
 
@@ -233,17 +259,22 @@ _DT, _PATH_HEADING, _START_X, _START_Y, _COS, _SIN, _FRONT_REACH, _METRES_PER_CR
 
 @kernel
 def _step_whipple(c: np.ndarray, longitudinal: np.ndarray, lateral: np.ndarray, x: np.ndarray,
-                  torque: float, brake: float, supported: bool, by_angle: bool,
-                  lean_torque: float, steer_torque: float, angle: float, rate: float,
-                  accel: float, rk4: bool) -> None:
+                  torque: float, brake: float, given_speed: float, supported: bool,
+                  by_angle: bool, lean_torque: float, steer_torque: float, angle: float,
+                  rate: float, accel: float, rk4: bool) -> None:
     """One step of :class:`WhippleBicycle` on its state array ``x``, in place: the
-    longitudinal model first, then lean and steer at the step's starting speed,
-    then the rear contact along the mean heading of the step."""
+    longitudinal model first (or, with ``given_speed`` not NaN, the rig's speed [m/s]),
+    then lean and steer at the step's starting speed, then the rear contact along the
+    mean heading of the step."""
     dt = c[_DT]
     speed0 = x[_SPEED]
     drive = torque * longitudinal[DRIVE_GAIN] if torque > 0.0 else 0.0
     travelled0 = x[_TRAVELLED]
-    travelled, speed = advance(longitudinal, travelled0, speed0, drive, brake, dt, 0.0, rk4)
+    if given_speed == given_speed:  # a rig's flywheel makes the speed (NaN: it does not)
+        speed = given_speed
+        travelled = travelled0 + 0.5 * (speed0 + speed) * dt
+    else:
+        travelled, speed = advance(longitudinal, travelled0, speed0, drive, brake, dt, 0.0, rk4)
     distance = travelled - travelled0
     if torque > 0.0:
         # Engaged, the cranks turn 1/G of the wheel's turn; freewheeling, they stay.

@@ -1,0 +1,223 @@
+"""The rig's units in the lockstep loop (DESIGN.md: rider → rig sense → vehicle dynamics →
+rig actuate).
+
+:class:`RigPedal` stands between the rider and the vehicle dynamics: it feels the rider's
+pedal torque and brakes, advances the pedal unit over the tick and puts on the bus the
+drive the dynamics integrate (``rig.pedal.torque``) and, for a unit whose flywheel makes
+the speed (``flywheel_drag``), that speed as the vehicle receives it
+(``rig.pedal.speed``). :class:`RigHandlebar` comes after the dynamics: it renders the
+steer torque the model asks for (``bike.steer_torque_required``, from the tick's step)
+against the rider's hands (``rider.steer_torque``) and puts the measured steer angle,
+rate and acceleration on the bus (``rig.handlebar.*``), which steer the model by angle
+from the next tick on.
+
+Everything else a unit knows (its currents, rendered torques, saturation) is logged by
+the recorder straight from the unit's output array at the logging rate (``/rig/pedal``,
+``/rig/handlebar``), and its fidelity goes into ``/trial/summary``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from bikesim.record.channels import ChannelSpec, object_schema
+from bikesim.record.recorder import BusChannel
+from bikesim.rig.handlebars.base import H_ACCEL, H_ANGLE, H_RATE, HANDLEBAR_OUTPUT_NAMES, HandlebarUnit
+from bikesim.rig.pedals.base import O_REPORTED_SPEED, PEDAL_OUTPUT_NAMES, PedalUnit
+from bikesim.sim.component import Component, TrialContext
+
+_PEDAL_UNITS = {
+    "drive_torque": "the pedal torque the dynamics integrate [N·m at the crank]",
+    "speed": "the rig's road-equivalent speed [m/s]",
+    "reported_speed": "that speed as the vehicle model receives it [m/s]",
+    "desired_torque": "the torque the unit should put on its device [N·m at its output]",
+    "rendered_torque": "the torque it put there [N·m]",
+    "device_speed": "the device's speed [rad/s]",
+    "motor_current": "[A]",
+    "brake_torque": "the MR brake's torque against the motion [N·m]",
+    "saturated": "1 while an actuator is at its limit, else 0",
+    "case": "the SJTU pedalling case 1–3 (0 for other units)",
+    "torque_estimate": "the rig's estimate of the rider's torque [N·m at the crank]",
+    "coil_current": "the MR coil's current [A]",
+}
+_HANDLEBAR_UNITS = {
+    "angle": "the steer angle the model receives [rad] (measured, sampled, delayed)",
+    "rate": "[rad/s], as received", "accel": "[rad/s²], as received",
+    "true_angle": "the bar's steer angle [rad]", "true_rate": "the bar's steer rate [rad/s]",
+    "desired_torque": "the device torque the rendering law asks for [N·m]",
+    "rendered_torque": "the torque the device put on the bar [N·m]",
+    "motor_current": "[A]", "coil_current": "the MR clutch's coil current [A]",
+    "saturated": "1 while at a limit, else 0", "mode": "MR clutch: 1 active, −1 passive, else 0",
+    "required_torque": "the model's required steer torque the unit rendered [N·m]",
+}
+assert tuple(_PEDAL_UNITS) == PEDAL_OUTPUT_NAMES and tuple(_HANDLEBAR_UNITS) == HANDLEBAR_OUTPUT_NAMES
+
+
+def _spec(topic: str, name: str, unit: str, fields: dict[str, str]) -> ChannelSpec:
+    return ChannelSpec(topic, name, object_schema(name, {
+        "unit": {"type": "string", "description": f"which {unit} unit"},
+        **{field: {"type": "number", "description": text} for field, text in fields.items()},
+    }))
+
+
+RIG_PEDAL = _spec("/rig/pedal", "bikesim.RigPedal", "pedal", _PEDAL_UNITS)
+RIG_HANDLEBAR = _spec("/rig/handlebar", "bikesim.RigHandlebar", "handlebar", _HANDLEBAR_UNITS)
+
+
+def _fidelity(unit: PedalUnit | HandlebarUnit, emulated: str) -> dict[str, Any]:
+    """The unit's fidelity as JSON-ready numbers (None where a measure does not apply)."""
+    fields = unit.fidelity().as_dict()
+    fields[f"emulated_{emulated}"] = fields.pop("emulated")
+    fields[f"intended_{emulated}"] = fields.pop("intended")
+    return {"unit": unit.kind, **{k: None if isinstance(v, float) and math.isnan(v) else v
+                                  for k, v in fields.items()}}
+
+
+class RigPedal(Component):
+    """A pedal unit (:mod:`bikesim.rig.pedals`) in the loop, stepped every ``period_s``
+    [s] (the master's tick: the unit's own loop period and latency are inside it)."""
+
+    role = "rig_sense"
+    name = "rig_pedal"
+
+    def __init__(self, unit: PedalUnit, period_s: float) -> None:
+        super().__init__(period_s)
+        self.unit = unit
+        self.speed_source = unit.speed_source
+        self.reads = ("rider.pedal_torque", "rider.front_brake_force", "rider.rear_brake_force",
+                      "bike.speed", "bike.accel")
+        self.writes = ("rig.pedal.torque", *(("rig.pedal.speed",) if self.speed_source else ()))
+
+    def start(self, ctx: TrialContext) -> None:
+        self.bus = ctx.bus
+        self.resting = False
+        self.unit.reset()
+        self._out = self.unit.out  # reset() keeps the array; its values change in place
+        self._next_tick = 0
+        self._checked = False
+        self._publish(0.0)
+
+    def step(self, tick: int) -> None:
+        unit = self.unit
+        skipped = tick - self._next_tick
+        self._next_tick = tick + 1
+        bus = self.bus
+        torque = bus["rider.pedal_torque"]
+        brake = bus["rider.front_brake_force"] + bus["rider.rear_brake_force"]
+        speed, accel = bus["bike.speed"], bus["bike.accel"]
+        if torque == 0.0 and brake == 0.0 and speed == 0.0 and accel == 0.0:
+            # At rest (at the kerb): once the unit is known to rest, only its clocks run.
+            if self.resting:
+                unit.fast_forward(skipped + 1)
+                return
+            rests = unit.rest_step(lambda: unit.step(0.0, 0.0, 0.0, 0.0))
+            self._checked = True
+            self._publish(0.0)
+            self.set_resting(rests)
+            return
+        if self.resting:
+            unit.fast_forward(skipped)
+            self.set_resting(False)
+        if self._checked:
+            unit.moved()
+            self._checked = False
+        bus["rig.pedal.torque"] = unit.step(torque, brake, speed, accel)
+        if self.speed_source:
+            bus["rig.pedal.speed"] = float(self._out[O_REPORTED_SPEED])
+
+    def _publish(self, torque: float) -> None:
+        self.bus["rig.pedal.torque"] = torque
+        if self.speed_source:
+            self.bus["rig.pedal.speed"] = float(self._out[O_REPORTED_SPEED])
+
+    def finish(self, ctx: TrialContext, end_tick: int) -> None:
+        # The ticks it rested through count in its fidelity sums.
+        self.unit.fast_forward(end_tick - self._next_tick)
+
+    def bus_channel(self) -> BusChannel:
+        """What the recorder logs of the unit: its outputs, by name."""
+        kind = self.unit.kind
+        out = self.unit.out
+        return BusChannel(RIG_PEDAL, ("unit", *PEDAL_OUTPUT_NAMES),
+                          source=lambda: (kind, *out.tolist()))
+
+    def measures(self) -> dict[str, Any]:
+        return _fidelity(self.unit, "mass")
+
+
+class RigHandlebar(Component):
+    """A handlebar unit (:mod:`bikesim.rig.handlebars`) in the loop, stepped every
+    ``period_s`` [s]. ``renders``: the vehicle publishes the steer torque its model
+    requires (a leaning bicycle steered by angle); without it the unit renders no model
+    torque and only measures the bar. ``hands``: the rider publishes a steer torque on the
+    bar (without, the hands are off it)."""
+
+    role = "rig_actuate"
+    name = "rig_handlebar"
+    writes = ("rig.handlebar.angle", "rig.handlebar.rate", "rig.handlebar.accel")
+
+    def __init__(self, unit: HandlebarUnit, period_s: float, *, renders: bool, hands: bool) -> None:
+        super().__init__(period_s)
+        self.unit = unit
+        self.renders = renders
+        self.hands = hands
+        self.reads = ((("rider.steer_torque",) if hands else ())
+                      + (("bike.steer_torque_required",) if renders else ()))
+
+    def start(self, ctx: TrialContext) -> None:
+        self.bus = ctx.bus
+        self.resting = False
+        self.unit.reset()
+        self._out = self.unit.out
+        self._next_tick = 0
+        self._checked = False
+        self._publish(self.unit.angle)
+
+    def step(self, tick: int) -> None:
+        unit = self.unit
+        skipped = tick - self._next_tick
+        self._next_tick = tick + 1
+        bus = self.bus
+        required = bus["bike.steer_torque_required"] if self.renders else 0.0
+        hands = bus["rider.steer_torque"] if self.hands else 0.0
+        if hands == 0.0 and required == 0.0:
+            # Hands off and nothing to render: once the bar is known to rest, only its
+            # clocks run.
+            if self.resting:
+                unit.fast_forward(skipped + 1)
+                return
+            rests = unit.rest_step(lambda: unit.step(0.0, 0.0))
+            self._checked = True
+            self._publish(float(self._out[H_ANGLE]))
+            self.set_resting(rests)
+            return
+        if self.resting:
+            unit.fast_forward(skipped)
+            self.set_resting(False)
+        if self._checked:
+            unit.moved()
+            self._checked = False
+        out = self._out
+        bus["rig.handlebar.angle"] = unit.step(hands, required)
+        bus["rig.handlebar.rate"] = float(out[H_RATE])
+        bus["rig.handlebar.accel"] = float(out[H_ACCEL])
+
+    def _publish(self, angle: float) -> None:
+        bus = self.bus
+        out = self._out
+        bus["rig.handlebar.angle"] = angle
+        bus["rig.handlebar.rate"] = float(out[H_RATE])
+        bus["rig.handlebar.accel"] = float(out[H_ACCEL])
+
+    def finish(self, ctx: TrialContext, end_tick: int) -> None:
+        self.unit.fast_forward(end_tick - self._next_tick)
+
+    def bus_channel(self) -> BusChannel:
+        kind = self.unit.kind
+        out = self.unit.out
+        return BusChannel(RIG_HANDLEBAR, ("unit", *HANDLEBAR_OUTPUT_NAMES),
+                          source=lambda: (kind, *out.tolist()))
+
+    def measures(self) -> dict[str, Any]:
+        return _fidelity(self.unit, "inertia")
