@@ -276,92 +276,11 @@ def analyze(
 
 def _analyze(path: Path, plot: Path | None, by: str, power: str | None, replicates: int,
              seed: int, practice: bool) -> None:
-    from bikesim.study import analysis
+    from bikesim.study.report import analysis_tables
 
-    counts = _counts(power) if power is not None else None
-    if plot is not None:
-        from bikesim.review.plot import check_plot_path
-
-        check_plot_path(plot)
-    frame = analysis.read_results(path)
-    left_out = ""
-    if not practice and "block_kind" in frame.columns:
-        test = frame[frame["block_kind"] != "practice"]
-        if len(test) < len(frame):
-            left_out = f" ({len(frame) - len(test)} practice trials left out)"
-        if len(test) == 0:
-            raise InputError("holds practice trials only; give --practice to analyse them", file=path)
-        frame = test
-    if by != "group":
-        if by not in frame.columns:
-            raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
-                             field="--by", value=by, has_value=True)
-        frame = frame.assign(group=frame[by].astype(str))
-    report = analysis.analysis_report(frame)
-    stdout.print(f"{path}: {len(frame)} trials{left_out}, {frame['participant'].nunique()} "
-                 f"participants, groups by {by}")
-    _print_frame("acceptance by gap size: share of gaps taken [95 % Wilson interval]",
-                 report["acceptance_curve"],
-                 {"group": "group", "gap_low": "from [s]", "gap_high": "to [s]", "n": "judged",
-                  "share": "taken", "ci_low": "low", "ci_high": "high"})
-    _print_frame("critical gap, logistic regression (GEE, participants as clusters) [s]",
-                 report["logistic_critical_gap"],
-                 {"group": "group", "n_participants": "participants", "n_judgements": "judged",
-                  "t_c": "t_c", "ci_low": "95 % low", "ci_high": "95 % high", "note": "note"})
-    _print_frame("critical gap, Raff's method [s]", report["raff_critical_gap"],
-                 {"group": "group", "t_c": "t_c", "n_accepted": "taken", "n_rejected": "let go",
-                  "note": "note"})
-    _print_frame("critical gap, Troutbeck's maximum likelihood (log-normal) [s]",
-                 report["troutbeck_critical_gap"],
-                 {"group": "group", "median": "median", "ci_low": "95 % low", "ci_high": "95 % high",
-                  "mean": "mean", "sigma": "sigma (log)", "n_trials": "trials",
-                  "n_dropped_inconsistent": "dropped", "note": "note"})
-    measures = report["by_group_measures"]
-    _print_frame("time to spare and start delay [s], collisions", measures,
-                 {"group": "group", "n_trials": "trials", "time_to_spare_mean": "spare mean",
-                  "time_to_spare_sd": "spare SD", "time_to_spare_ci_low": "spare low",
-                  "time_to_spare_ci_high": "spare high", "start_delay_mean": "delay mean",
-                  "start_delay_sd": "delay SD", "start_delay_ci_low": "delay low",
-                  "start_delay_ci_high": "delay high", "collision_rate": "collision rate",
-                  "collision_ci_low": "low", "collision_ci_high": "high"})
-    outcomes = [c for c in measures.columns if c.startswith("outcome_")]
-    _print_frame("outcomes (trials)", measures,
-                 {"group": "group", **{c: c.removeprefix("outcome_") for c in outcomes}})
-    if plot is not None:
-        analysis.plot_acceptance(frame, plot)
-        stdout.print(f"plot: {plot}")
-    if counts is not None:
-        table = analysis.power_by_resampling(frame, counts, replicates, seed)
-        _print_frame(f"power to tell the critical gaps apart at alpha 0.05 ({replicates} resamples "
-                     "of these participants per count)", table,
-                     {"n_participants": "participants per group", "detected_share": "detected",
-                      "ci_low": "low", "ci_high": "high", "n_failed": "fits failed"})
-
-
-def _counts(text: str) -> list[int]:
-    try:
-        counts = [int(part) for part in text.split(",")]
-    except ValueError:
-        counts = []
-    if not counts or any(n < 2 for n in counts):
-        raise InputError("must be participant counts of at least 2, separated by commas (10,20,40)",
-                         field="--power", value=text, has_value=True)
-    return counts
-
-
-def _print_frame(title: str, frame: Any, columns: dict[str, str]) -> None:
-    table = Table(*columns.values(), title=title)
-    for row in frame.to_dict("records"):  # keeps each column's type (counts stay integers)
-        table.add_row(*(_cell(row.get(name)) for name in columns))
-    stdout.print(table)
-
-
-def _cell(value: Any) -> str:
-    if value is None or (isinstance(value, float) and value != value):
-        return "—"
-    if isinstance(value, float):
-        return f"{value:.3f}"
-    return str(value)
+    for item in analysis_tables(path, plot=plot, by=by, power=power, replicates=replicates,
+                                seed=seed, practice=practice):
+        stdout.print(item)
 
 
 @app.command()

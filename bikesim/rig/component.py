@@ -19,7 +19,8 @@ the recorder straight from the unit's output array at the logging rate (``/rig/p
 from __future__ import annotations
 
 import math
-from typing import Any
+from abc import abstractmethod
+from typing import Any, ClassVar
 
 from bikesim.record.channels import ChannelSpec, object_schema
 from bikesim.record.recorder import BusChannel
@@ -74,20 +75,17 @@ def _fidelity(unit: PedalUnit | HandlebarUnit, emulated: str) -> dict[str, Any]:
                                   for k, v in fields.items()}}
 
 
-class RigPedal(Component):
-    """A pedal unit (:mod:`bikesim.rig.pedals`) in the loop, stepped every ``period_s``
-    [s] (the master's tick: the unit's own loop period and latency are inside it)."""
+class _RigUnitComponent(Component):
+    """What both units' components share: the unit, its rest at the kerb (see
+    :mod:`bikesim.rig.unit`), its channel and its fidelity."""
 
-    role = "rig_sense"
-    name = "rig_pedal"
+    spec: ClassVar[ChannelSpec]
+    output_names: ClassVar[tuple[str, ...]]
+    emulated: ClassVar[str]  # what the unit emulates: the mass or the steer inertia
 
-    def __init__(self, unit: PedalUnit, period_s: float) -> None:
+    def __init__(self, unit: PedalUnit | HandlebarUnit, period_s: float) -> None:
         super().__init__(period_s)
         self.unit = unit
-        self.speed_source = unit.speed_source
-        self.reads = ("rider.pedal_torque", "rider.front_brake_force", "rider.rear_brake_force",
-                      "bike.speed", "bike.accel")
-        self.writes = ("rig.pedal.torque", *(("rig.pedal.speed",) if self.speed_source else ()))
 
     def start(self, ctx: TrialContext) -> None:
         self.bus = ctx.bus
@@ -96,40 +94,39 @@ class RigPedal(Component):
         self._out = self.unit.out  # reset() keeps the array; its values change in place
         self._next_tick = 0
         self._checked = False
-        self._publish(0.0)
+        self._publish_rest()
 
-    def step(self, tick: int) -> None:
+    @abstractmethod
+    def _idle_step(self) -> None:
+        """One tick of the unit with its inputs at rest."""
+
+    @abstractmethod
+    def _publish_rest(self) -> None:
+        """Put the unit's outputs at rest on the bus."""
+
+    def _at_rest(self, tick: int, idle: bool) -> bool:
+        """Handle tick ``tick`` when the unit's inputs are at rest (``idle``) or it wakes;
+        True when nothing is left to do this tick. Once the unit is known to rest, only its
+        clocks run; woken, it first catches up the ticks it skipped."""
         unit = self.unit
         skipped = tick - self._next_tick
         self._next_tick = tick + 1
-        bus = self.bus
-        torque = bus["rider.pedal_torque"]
-        brake = bus["rider.front_brake_force"] + bus["rider.rear_brake_force"]
-        speed, accel = bus["bike.speed"], bus["bike.accel"]
-        if torque == 0.0 and brake == 0.0 and speed == 0.0 and accel == 0.0:
-            # At rest (at the kerb): once the unit is known to rest, only its clocks run.
+        if idle:
             if self.resting:
                 unit.fast_forward(skipped + 1)
-                return
-            rests = unit.rest_step(lambda: unit.step(0.0, 0.0, 0.0, 0.0))
+                return True
+            rests = unit.rest_step(self._idle_step)
             self._checked = True
-            self._publish(0.0)
+            self._publish_rest()
             self.set_resting(rests)
-            return
+            return True
         if self.resting:
             unit.fast_forward(skipped)
             self.set_resting(False)
         if self._checked:
             unit.moved()
             self._checked = False
-        bus["rig.pedal.torque"] = unit.step(torque, brake, speed, accel)
-        if self.speed_source:
-            bus["rig.pedal.speed"] = float(self._out[O_REPORTED_SPEED])
-
-    def _publish(self, torque: float) -> None:
-        self.bus["rig.pedal.torque"] = torque
-        if self.speed_source:
-            self.bus["rig.pedal.speed"] = float(self._out[O_REPORTED_SPEED])
+        return False
 
     def finish(self, ctx: TrialContext, end_tick: int) -> None:
         # The ticks it rested through count in its fidelity sums.
@@ -139,14 +136,52 @@ class RigPedal(Component):
         """What the recorder logs of the unit: its outputs, by name."""
         kind = self.unit.kind
         out = self.unit.out
-        return BusChannel(RIG_PEDAL, ("unit", *PEDAL_OUTPUT_NAMES),
+        return BusChannel(self.spec, ("unit", *self.output_names),
                           source=lambda: (kind, *out.tolist()))
 
     def measures(self) -> dict[str, Any]:
-        return _fidelity(self.unit, "mass")
+        return _fidelity(self.unit, self.emulated)
 
 
-class RigHandlebar(Component):
+class RigPedal(_RigUnitComponent):
+    """A pedal unit (:mod:`bikesim.rig.pedals`) in the loop, stepped every ``period_s``
+    [s] (the master's tick: the unit's own loop period and latency are inside it)."""
+
+    role = "rig_sense"
+    name = "rig_pedal"
+    spec = RIG_PEDAL
+    output_names = PEDAL_OUTPUT_NAMES
+    emulated = "mass"
+    unit: PedalUnit
+
+    def __init__(self, unit: PedalUnit, period_s: float) -> None:
+        super().__init__(unit, period_s)
+        self.speed_source = unit.speed_source
+        self.reads = ("rider.pedal_torque", "rider.front_brake_force", "rider.rear_brake_force",
+                      "bike.speed", "bike.accel")
+        self.writes = ("rig.pedal.torque", *(("rig.pedal.speed",) if self.speed_source else ()))
+
+    def step(self, tick: int) -> None:
+        bus = self.bus
+        torque = bus["rider.pedal_torque"]
+        brake = bus["rider.front_brake_force"] + bus["rider.rear_brake_force"]
+        speed, accel = bus["bike.speed"], bus["bike.accel"]
+        if self._at_rest(tick, torque == 0.0 and brake == 0.0 and speed == 0.0 and accel == 0.0):
+            return
+        bus["rig.pedal.torque"] = self.unit.step(torque, brake, speed, accel)
+        if self.speed_source:
+            bus["rig.pedal.speed"] = float(self._out[O_REPORTED_SPEED])
+
+    def _idle_step(self) -> None:
+        self.unit.step(0.0, 0.0, 0.0, 0.0)
+
+    def _publish_rest(self) -> None:
+        self.bus["rig.pedal.torque"] = 0.0
+        if self.speed_source:
+            self.bus["rig.pedal.speed"] = float(self._out[O_REPORTED_SPEED])
+
+
+class RigHandlebar(_RigUnitComponent):
     """A handlebar unit (:mod:`bikesim.rig.handlebars`) in the loop, stepped every
     ``period_s`` [s]. ``renders``: the vehicle publishes the steer torque its model
     requires (a leaning bicycle steered by angle); without it the unit renders no model
@@ -156,68 +191,36 @@ class RigHandlebar(Component):
     role = "rig_actuate"
     name = "rig_handlebar"
     writes = ("rig.handlebar.angle", "rig.handlebar.rate", "rig.handlebar.accel")
+    spec = RIG_HANDLEBAR
+    output_names = HANDLEBAR_OUTPUT_NAMES
+    emulated = "inertia"
+    unit: HandlebarUnit
 
     def __init__(self, unit: HandlebarUnit, period_s: float, *, renders: bool, hands: bool) -> None:
-        super().__init__(period_s)
-        self.unit = unit
+        super().__init__(unit, period_s)
         self.renders = renders
         self.hands = hands
         self.reads = ((("rider.steer_torque",) if hands else ())
                       + (("bike.steer_torque_required",) if renders else ()))
 
-    def start(self, ctx: TrialContext) -> None:
-        self.bus = ctx.bus
-        self.resting = False
-        self.unit.reset()
-        self._out = self.unit.out
-        self._next_tick = 0
-        self._checked = False
-        self._publish(self.unit.angle)
-
     def step(self, tick: int) -> None:
-        unit = self.unit
-        skipped = tick - self._next_tick
-        self._next_tick = tick + 1
         bus = self.bus
         required = bus["bike.steer_torque_required"] if self.renders else 0.0
         hands = bus["rider.steer_torque"] if self.hands else 0.0
-        if hands == 0.0 and required == 0.0:
-            # Hands off and nothing to render: once the bar is known to rest, only its
-            # clocks run.
-            if self.resting:
-                unit.fast_forward(skipped + 1)
-                return
-            rests = unit.rest_step(lambda: unit.step(0.0, 0.0))
-            self._checked = True
-            self._publish(float(self._out[H_ANGLE]))
-            self.set_resting(rests)
+        # Hands off and nothing to render: the bar may rest.
+        if self._at_rest(tick, hands == 0.0 and required == 0.0):
             return
-        if self.resting:
-            unit.fast_forward(skipped)
-            self.set_resting(False)
-        if self._checked:
-            unit.moved()
-            self._checked = False
         out = self._out
-        bus["rig.handlebar.angle"] = unit.step(hands, required)
+        bus["rig.handlebar.angle"] = self.unit.step(hands, required)
         bus["rig.handlebar.rate"] = float(out[H_RATE])
         bus["rig.handlebar.accel"] = float(out[H_ACCEL])
 
-    def _publish(self, angle: float) -> None:
+    def _idle_step(self) -> None:
+        self.unit.step(0.0, 0.0)
+
+    def _publish_rest(self) -> None:
         bus = self.bus
         out = self._out
-        bus["rig.handlebar.angle"] = angle
+        bus["rig.handlebar.angle"] = float(out[H_ANGLE])
         bus["rig.handlebar.rate"] = float(out[H_RATE])
         bus["rig.handlebar.accel"] = float(out[H_ACCEL])
-
-    def finish(self, ctx: TrialContext, end_tick: int) -> None:
-        self.unit.fast_forward(end_tick - self._next_tick)
-
-    def bus_channel(self) -> BusChannel:
-        kind = self.unit.kind
-        out = self.unit.out
-        return BusChannel(RIG_HANDLEBAR, ("unit", *HANDLEBAR_OUTPUT_NAMES),
-                          source=lambda: (kind, *out.tolist()))
-
-    def measures(self) -> dict[str, Any]:
-        return _fidelity(self.unit, "inertia")

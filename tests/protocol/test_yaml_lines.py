@@ -146,7 +146,7 @@ def test_line_of_in_demo_experiment() -> None:
     text = DEMO.read_text(encoding="utf-8")
     document = load_yaml(DEMO)
     assert document.line_of(("traffic", "scenario")) == line_with(text, "scenario: traffic/")
-    assert document.line_of(("rider", "critical_gap")) == line_with(text, "critical_gap:")
+    assert document.line_of(("rider", "critical_gap")) == line_with(text, "critical_gap: 3.5")
     assert document.line_of(("trials", 1, "lanes", "far", "gaps", 1)) == \
         line_with(text, "far: {lag: 3.0")
     assert document.line_of(("trials", 2)) == line_with(text, "near: {lag: 1.0") - 1

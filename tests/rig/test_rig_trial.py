@@ -159,9 +159,6 @@ def test_a_leaning_bicycle_is_balanced_through_sjtus_handlebar(tmp_path: Path) -
 
 # --- bad configuration -------------------------------------------------------------------
 
-RIG_LINE = "rig:\n  pedal:\n    unit: flywheel_drag    # Powell2018Hank: I = 0.152 kg m2, Alfine 11-speed hub\n"
-
-
 @pytest.mark.parametrize(("old", "new", "parts"), [
     ("    gear: 7 ", "    gear: 12 ", ("rig.pedal.gear", "gear 12 is out of range",
                                       "gears 1 to 11")),
