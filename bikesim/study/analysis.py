@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,6 +57,7 @@ from scipy import optimize, special, stats
 from statsmodels.genmod.cov_struct import Exchangeable, Independence
 from statsmodels.genmod.families import Binomial
 from statsmodels.stats.proportion import proportion_confint
+from statsmodels.tools.numdiff import approx_fprime
 from statsmodels.tools.sm_exceptions import (
     ConvergenceWarning,
     IterationLimitWarning,
@@ -498,21 +499,6 @@ def _troutbeck_nll(theta: FloatArray, log_a: FloatArray,
     return -float(np.sum(np.log(p))), gradient
 
 
-def _hessian(gradient: Callable[[FloatArray], FloatArray], x: FloatArray,
-             steps: FloatArray) -> FloatArray:
-    """Hessian at ``x`` by central differences of the analytic ``gradient``:
-    column i is ``(∇f(x + hᵢeᵢ) − ∇f(x − hᵢeᵢ)) / 2hᵢ``, then symmetrised. The error is
-    O(h²) plus rounding of order ε·|∇f|/h; steps of about 10⁻⁴ of each parameter's scale
-    keep both negligible."""
-    columns = []
-    for i, step in enumerate(steps):
-        shift = np.zeros(len(x))
-        shift[i] = step
-        columns.append((gradient(x + shift) - gradient(x - shift)) / (2.0 * step))
-    hessian = np.column_stack(columns)
-    return np.asarray(0.5 * (hessian + hessian.T), dtype=np.float64)
-
-
 def _troutbeck(trials: pd.DataFrame) -> dict[str, Any]:
     taken: list[float] = []
     largest_rejected: list[float] = []
@@ -559,7 +545,10 @@ def _troutbeck(trials: pd.DataFrame) -> dict[str, Any]:
     row.update(median=math.exp(mu), mean=math.exp(mu + 0.5 * sigma**2), mu=mu, sigma=sigma)
     # Var(μ̂) from the inverse observed information. At the maximum it does not depend on
     # whether σ or ln σ is the second parameter, so the (μ, ln σ) Hessian serves.
-    hessian = _hessian(lambda x: nll(x)[1], theta, np.array([1e-4 * sigma, 1e-4]))
+    # The Hessian as the Jacobian of the analytic gradient, by central differences.
+    jacobian = approx_fprime(theta, lambda x: nll(x)[1], epsilon=np.array([1e-4 * sigma, 1e-4]),
+                             centered=True)
+    hessian = 0.5 * (jacobian + jacobian.T)
     try:
         variance = float(np.linalg.inv(hessian)[0, 0])
     except np.linalg.LinAlgError:
@@ -586,7 +575,8 @@ def troutbeck_critical_gap(frame: pd.DataFrame) -> pd.DataFrame:
     ``n_dropped_inconsistent``).
 
     The 95 % interval of the median ``exp(μ)`` is ``exp(μ ± 1.96·SE(μ))``, SE(μ) from the
-    inverse of the Hessian of the log-likelihood (central differences of its gradient).
+    inverse of the Hessian of the log-likelihood (central differences of its gradient,
+    ``statsmodels.tools.numdiff.approx_fprime``).
     The likelihood takes every trial as independent, so with several trials per
     participant the interval is narrower than the participants warrant.
 
