@@ -93,15 +93,19 @@ def run(
         "--new-session", help="Start a new session of the participant (in session-N/ inside "
              "its folder) instead of resuming the current one; earlier files stay as they are."
     )] = False,
+    realtime: Annotated[bool, typer.Option(
+        "--realtime", help="Pace every tick to the wall clock (tick k due at t0 + k·dt, sleep "
+             "then spin), logging the timing on /hil/timing and counting overruns.")] = False,
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial.
 
     Run again after a crash, a kill or Ctrl-C, it resumes at the first unfinished trial."""
-    _guarded(lambda: _run(file, participant, out, pace, new_session))
+    _guarded(lambda: _run(file, participant, out, pace, new_session, realtime))
 
 
 def _run(file: Path, participant: str | None, out: Path | None, pace: float | None,
-         new_session: bool = False) -> None:
+         new_session: bool = False, realtime: bool = False) -> None:
+    from bikesim.hil.pacing import Pacer
     from bikesim.protocol.load import load_experiment
     from bikesim.record.mcap import partial_path
     from bikesim.record.resume import (
@@ -118,6 +122,9 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
     if pace is not None and not pace > 0:
         raise InputError("must be > 0 (simulated seconds per wall-clock second)", field="--pace",
                          value=pace, has_value=True)
+    if pace is not None and realtime:
+        raise InputError("goes with --realtime, which paces every tick at real time; give one",
+                         field="--pace", value=pace, has_value=True)
     loaded = load_experiment(file)
     experiment = loaded.experiment
     who = participant if participant is not None else experiment.participants[0]
@@ -151,7 +158,15 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
                                    "bikesim never overwrites a trial file")
             session.append("trial_start", trial=plan.index, file=path.name)
             stderr.print(f"trial {plan.index}/{len(plans)} …", highlight=False)
-            result = run_trial(ridden, plan, who, path, pace=pace)
+            pacer = Pacer(loaded.clock.dt) if realtime else None
+            result = run_trial(ridden, plan, who, path, pace=pace, pacer=pacer)
+            if pacer is not None:
+                timing = pacer.summary()
+                stderr.print(f"trial {plan.index} real time: {timing.ticks} ticks, "
+                             f"{timing.overruns} overruns, lateness p50 "
+                             f"{timing.lateness_p50 * 1e6:.0f} µs, p99 "
+                             f"{timing.lateness_p99 * 1e6:.0f} µs, max "
+                             f"{timing.lateness_max * 1e6:.0f} µs")
             session.append("trial_end", trial=plan.index, file=path.name,
                            outcome=result.summary["outcome"], reason=result.summary["reason"])
             table.add_row(*result_row(plan.index, result.summary))

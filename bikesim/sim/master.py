@@ -6,10 +6,19 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 from bikesim.errors import InputError
 from bikesim.sim.component import ROLE_ORDER, Component, TrialContext
 from bikesim.sim.events import EventQueue
+
+
+class TickPacer(Protocol):
+    """What paces a real-time run (:class:`bikesim.hil.pacing.Pacer`)."""
+
+    def start(self) -> None: ...
+
+    def wait(self, tick: int) -> int: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,12 +100,14 @@ class Master:
                       for k in range(hyper)]
         self._changed = False
 
-    def run(self, max_ticks: int, *, pace: float | None = None) -> RunResult:
+    def run(self, max_ticks: int, *, pace: float | None = None,
+            pacer: TickPacer | None = None) -> RunResult:
         """Run the trial; an exception inside a component ends it as ``aborted``.
 
         ``pace``: simulated seconds per wall-clock second (1.0 = real time); the loop
-        sleeps after each hyperperiod until the wall clock has caught up. None runs as
-        fast as the machine allows.
+        sleeps after each hyperperiod until the wall clock has caught up. ``pacer``: real
+        time tick by tick instead (a participant on a rig): every tick waits until it is
+        due (:class:`bikesim.hil.pacing.Pacer`). Neither runs as fast as the machine allows.
         """
         if max_ticks <= 0:
             raise InputError("a trial needs at least one tick", field="max_ticks",
@@ -115,7 +126,11 @@ class Master:
             for component in self.components:
                 component.start(ctx)
             wall_start = time.perf_counter()
+            if pacer is not None:
+                pacer.start()
             while tick < max_ticks and not phases.terminal:
+                if pacer is not None:
+                    pacer.wait(tick)
                 if self._changed:
                     self._build_schedule()
                 offset = tick % hyper

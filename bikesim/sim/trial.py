@@ -17,6 +17,7 @@ import orjson
 
 import bikesim
 from bikesim.errors import BikesimError
+from bikesim.hil.pacing import Pacer, timing_channel
 from bikesim.protocol.experiment import MotorcycleRiderSettings, RiderSettings
 from bikesim.protocol.load import LoadedExperiment, TrialPlan
 from bikesim.record.mcap import TrialWriter
@@ -205,12 +206,13 @@ def _attach_network(writer: TrialWriter, out_file: Path, network: bytes, sha256:
 
 
 def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_file: Path | None,
-              *, pace: float | None = None) -> TrialResult:
+              *, pace: float | None = None, pacer: Pacer | None = None) -> TrialResult:
     """Run one trial into ``out_file``; the file is finished whatever happens.
 
     ``out_file`` None: no file and no recording at all, only the summary (batch studies
-    that keep no trial files). ``pace``: simulated seconds per wall-clock second (see
-    :meth:`Master.run`)."""
+    that keep no trial files). ``pace``: simulated seconds per wall-clock second;
+    ``pacer``: real time tick by tick (see :meth:`Master.run`), its timing logged on
+    ``/hil/timing`` and summed up in the summary's ``realtime``."""
     experiment = loaded.experiment
     scenario = loaded.scenario
     clock = loaded.clock
@@ -273,7 +275,8 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                                        / experiment.output.scene_rate_hz),
                                  platform=platform is not None),
                 extra_channels=(*(unit.bus_channel() for unit in ridden.rig),
-                                *(() if platform is None else platform.bus_channels())))
+                                *(() if platform is None else platform.bus_channels()),
+                                *(() if pacer is None else (timing_channel(pacer),))))
             components = [
                 ridden.rider,
                 *ridden.rig,
@@ -290,7 +293,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
             ctx.queue.schedule(timeout_tick, lambda tick: ctx.phases.end(
                 "timeout", clock.stamp_ns(tick), f"no crossing within {plan.timeout:g} s"),
                 label="timeout")
-            result = master.run(max_ticks=timeout_tick + 1, pace=pace)
+            result = master.run(max_ticks=timeout_tick + 1, pace=pace, pacer=pacer)
         if witness is not None and result.error is None:
             # SUMO has closed and written its loops' output: their passages go to the
             # file beside bikesim's arrivals and passes.
@@ -309,6 +312,9 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                                    plan.designs, phases.outcome or "aborted", phases.reason,
                                    end_ns / 1e9)
         summary.update({c.name: measures for c in components if (measures := c.measures())})
+        if pacer is not None:
+            timing = pacer.summary()
+            summary["realtime"] = {**dataclasses.asdict(timing), "overrun_share": timing.overrun_share}
         if writer is not None and recorder is not None:
             writer.write(recorder.summary_channel, end_ns, summary)
             writer.add_metadata("trial", {**trial_metadata, "outcome": summary["outcome"],
