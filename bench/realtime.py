@@ -1,7 +1,8 @@
 """How well a real-time trial keeps time, against this machine's floor.
 
 Runs, alternating ``--repeats`` times: the demo's first trial paced tick by tick to the
-wall clock (``run_trial(..., pacer=Pacer(dt))``, the synthetic rider in process, 1 kHz),
+wall clock (``run_trial(..., pacer=Pacer(dt))``, the synthetic rider in process, 1 kHz,
+after one unpaced warm-up trial as ``bikesim run --realtime`` runs),
 and an empty loop paced the same way for as many ticks (the floor: what the OS gives a
 loop that does nothing). Prints JSON: per run kind the median over repeats of the tick
 lateness p50, p99 and maximum [µs] and the overrun share, and the ratio of the trial's
@@ -18,7 +19,7 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from bikesim.hil.pacing import Pacer, TimingSummary, paced_floor
+from bikesim.hil.pacing import Pacer, TimingSummary, paced_floor, warm_up
 from bikesim.protocol.load import load_experiment
 from bikesim.sim.trial import run_trial
 
@@ -44,6 +45,7 @@ def main() -> None:
     plan = loaded.trials[0]
     trials: list[TimingSummary] = []
     floors: list[TimingSummary] = []
+    warm_up(loaded, plan, loaded.experiment.participants[0])  # as bikesim run --realtime does
     with tempfile.TemporaryDirectory() as folder:
         for repeat in range(args.repeats):
             pacer = Pacer(loaded.clock.dt)

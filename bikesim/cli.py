@@ -105,7 +105,7 @@ def run(
 
 def _run(file: Path, participant: str | None, out: Path | None, pace: float | None,
          new_session: bool = False, realtime: bool = False) -> None:
-    from bikesim.hil.pacing import Pacer
+    from bikesim.hil.pacing import Pacer, warm_up
     from bikesim.protocol.load import load_experiment
     from bikesim.record.mcap import partial_path
     from bikesim.record.resume import (
@@ -149,6 +149,8 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
                       + (f", session {session_plan.number}" if session_plan.number > 1 else ""))
         gaps = Table("trial", *GAP_COLUMNS, title="lags and gaps at the conflict points [s]")
         ridden = loaded.for_participant(who)  # the participant's own bicycle and mass
+        if realtime:
+            warm_up(ridden, plans[0], who)
         for plan in plans:
             if plan.index not in session_plan.to_run:
                 continue

@@ -99,3 +99,21 @@ def test_pace_and_realtime_together_are_one_line(tmp_path: Path) -> None:
 def test_a_pacer_needs_a_positive_tick(bad: float) -> None:
     with pytest.raises(ValueError, match="dt must be > 0"):
         Pacer(bad)
+
+
+def test_bikesim_run_realtime_paces_every_trial_and_reports_its_timing(tmp_path: Path) -> None:
+    """The demo's three trials cut to 1 s each, in real time from the command line."""
+    from tests.conftest import ROOT
+
+    text = DEMO.read_text(encoding="utf-8").replace(
+        "scenario: traffic/two-lane-street", f"scenario: {ROOT / 'traffic' / 'two-lane-street'}")
+    assert text.count("  - lanes:\n") == 3
+    short = tmp_path / "short.yaml"
+    short.write_text(text.replace("  - lanes:\n", "  - timeout: 1.0\n    lanes:\n"), encoding="utf-8")
+    started = time.monotonic()
+    done = run_cli("run", short, "--realtime", "--out", tmp_path / "out", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert time.monotonic() - started >= 3.0
+    assert done.stderr.count("real time: ") == 3
+    for trial in sorted((tmp_path / "out" / "demo" / "P01").glob("trial-*.mcap")):
+        assert read_trial(trial).topic("/hil/timing")
