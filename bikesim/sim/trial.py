@@ -99,11 +99,11 @@ class _Rig:
     def inputs(self) -> BicycleInputs:
         """The bus signals the bicycle reads through these units."""
         pedal, handlebar = self.pedal, self.handlebar
+        rider = BicycleInputs()
         return BicycleInputs(
-            pedal_torque="rider.pedal_torque" if pedal is None else "rig.pedal.torque",
+            pedal_torque=rider.pedal_torque if pedal is None else "rig.pedal.torque",
             speed="rig.pedal.speed" if pedal is not None and pedal.speed_source else None,
-            steer=(("rider.steer_angle", "rider.steer_rate", "rider.steer_accel") if handlebar is None
-                   else ("rig.handlebar.angle", "rig.handlebar.rate", "rig.handlebar.accel")))
+            steer=rider.steer if handlebar is None else RigHandlebar.writes)
 
     @property
     def components(self) -> tuple[RigPedal | RigHandlebar, ...]:
@@ -121,12 +121,11 @@ def _rig(loaded: LoadedExperiment, rider_steers: bool) -> _Rig:
                                                          dt)
     handlebar = None
     if settings.handlebar is not None:
-        leaning = loaded.lateral is not None and loaded.experiment.bicycle is not None \
-            and loaded.experiment.bicycle.lateral is not None
-        steer_inertia = Eq28Decomposition(loaded.lateral).steer_inertia if (
-            leaning and loaded.lateral is not None) else 0.0
+        bicycle = loaded.experiment.bicycle
+        lateral = loaded.lateral if bicycle is not None and bicycle.lateral is not None else None
+        steer_inertia = 0.0 if lateral is None else Eq28Decomposition(lateral).steer_inertia
         handlebar = RigHandlebar(build_handlebar(settings.handlebar, dt, steer_inertia), dt,
-                                 renders=leaning, hands=rider_steers)
+                                 renders=lateral is not None, hands=rider_steers)
     return _Rig(pedal, handlebar)
 
 

@@ -35,6 +35,8 @@ from bikesim.vehicles.longitudinal import (
 TWO_PI = 2.0 * math.pi
 
 SteerInput = Literal["torque", "angle"]
+"""``torque``: the rider applies a steer torque (synthetic riders); ``angle``: the
+steer angle is measured (a rig's handlebar) and the required torque is an output."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,8 +49,6 @@ class BicycleInputs:
     pedal_torque: str = "rider.pedal_torque"
     speed: str | None = None
     steer: tuple[str, str, str] = ("rider.steer_angle", "rider.steer_rate", "rider.steer_accel")
-"""``torque``: the rider applies a steer torque (synthetic riders); ``angle``: the
-steer angle is measured (a rig's handlebar) and the required torque is an output."""
 
 
 class BicycleLongitudinal(Component):
