@@ -279,7 +279,10 @@ class LaunchCruise:
             if mode == "launch":
                 throttle = max(throttle, p.launch_throttle)
         if target_speed == 0 and (wants_brake or speed == 0):
+            # Holding the machine still: the brake on and, whatever the mode (a launch
+            # begun before the target dropped to 0), the throttle closed.
             front = max(front, min(p.hold_brake, self._lever_cap[0]))
+            throttle = 0.0
         return (LaunchCruiseState(mode, gear, elapsed, integral),
                 RiderControls(throttle=throttle, front_brake=front, rear_brake=rear, clutch=clutch,
                               gear=gear))

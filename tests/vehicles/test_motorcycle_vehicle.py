@@ -442,3 +442,14 @@ def test_bad_inputs_name_the_field(rd125: MotorcycleLongitudinalParams, sharp: S
         PathSteering(schedule, StraightPath(), front_reach=0.1)
     assert caught.value.field == "front_reach"
     assert footprint_length(sharp) == pytest.approx(sharp.Rr + sharp.wheelbase + sharp.Rf)
+
+
+def test_a_launch_whose_target_drops_to_zero_closes_the_throttle_to_hold_the_brake(
+        rd125: MotorcycleLongitudinalParams) -> None:
+    """The case the property above once found: launching from rest, then told to stop at
+    once, the rider held the front brake with the throttle still open."""
+    cruise = LaunchCruise(rd125)
+    state, _ = cruise.step(cruise.initial_state(), 5.0, 0.0, 1500.0, False, RIDER_PERIOD)
+    assert state.mode == "launch"
+    state, controls = cruise.step(state, 0.0, 0.0, 1500.0, False, RIDER_PERIOD)
+    assert controls.front_brake > 0.0 and controls.throttle == 0.0
