@@ -162,13 +162,13 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
             stderr.print(f"trial {plan.index}/{len(plans)} …", highlight=False)
             pacer = Pacer(loaded.clock.dt) if realtime else None
             result = run_trial(ridden, plan, who, path, pace=pace, pacer=pacer)
-            if pacer is not None:
-                timing = pacer.summary()
-                stderr.print(f"trial {plan.index} real time: {timing.ticks} ticks, "
-                             f"{timing.overruns} overruns, lateness p50 "
-                             f"{timing.lateness_p50 * 1e6:.0f} µs, p99 "
-                             f"{timing.lateness_p99 * 1e6:.0f} µs, max "
-                             f"{timing.lateness_max * 1e6:.0f} µs")
+            timing = result.summary.get("realtime")
+            if timing is not None:
+                stderr.print(f"trial {plan.index} real time: {timing['ticks']} ticks, "
+                             f"{timing['overruns']} overruns, lateness p50 "
+                             f"{timing['lateness_p50'] * 1e6:.0f} µs, p99 "
+                             f"{timing['lateness_p99'] * 1e6:.0f} µs, max "
+                             f"{timing['lateness_max'] * 1e6:.0f} µs")
             session.append("trial_end", trial=plan.index, file=path.name,
                            outcome=result.summary["outcome"], reason=result.summary["reason"])
             table.add_row(*result_row(plan.index, result.summary))
@@ -220,7 +220,7 @@ def _batch(file: Path, participants: int, workers: int, scheduler: str | None, o
     )
 
     from bikesim.protocol.load import load_experiment
-    from bikesim.study.batch import BatchSpec, check_mcap, prepare, run_batch
+    from bikesim.study.batch import BatchSpec, check_mcap, plan_batch, run_batch
 
     if not 1 <= workers <= 256:
         raise InputError("must be from 1 to 256", field="--workers", value=workers, has_value=True)
@@ -228,11 +228,9 @@ def _batch(file: Path, participants: int, workers: int, scheduler: str | None, o
     experiment = loaded.experiment
     folder = (out if out is not None else Path(experiment.output.folder) / f"{experiment.name}-batch")
     spec = BatchSpec(file.resolve(), participants, check_mcap(mcap), folder.resolve())
-    to_run, done = prepare(spec, loaded)
-    if scheduler is not None:
-        from bikesim.study.batch import connect
-
-        connect(scheduler).close()  # a scheduler that does not answer is refused before any work
+    # A folder of another study, or a scheduler that does not answer, is refused here.
+    plan = plan_batch(spec, loaded, scheduler)
+    to_run, done = plan.to_run, plan.done
     trials = {i: len(loaded.trials_for(pid)) for i, pid in enumerate(experiment.participants)}
     total = sum(trials.values())
     stderr.print(f"{experiment.name}: {participants} participants, {total} trials; "
@@ -259,7 +257,7 @@ def _batch(file: Path, participants: int, workers: int, scheduler: str | None, o
                 eta = f", ETA {left / rate:.0f} s" if rate else ""
                 stderr.print(f"{state.completed:.0f}/{state.total:.0f} trials, {rate:.2f} trials/s{eta}")
 
-        report = run_batch(spec, workers=workers, scheduler=scheduler, loaded=loaded,
+        report = run_batch(spec, workers=workers, loaded=loaded, plan=plan,
                            progress=advance)
     outcomes = ", ".join(f"{count} {outcome}" for outcome, count in sorted(report.outcomes.items()))
     stdout.print(f"ran {report.run} participants ({report.trials} trials: {outcomes or 'none'}), "

@@ -22,7 +22,6 @@ mode and worker count gives the same ``results.parquet``.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shutil
 import tempfile
@@ -242,16 +241,45 @@ def prepare(spec: BatchSpec, loaded: LoadedExperiment) -> tuple[list[int], list[
     return to_run, done
 
 
+@dataclass(frozen=True)
+class BatchPlan:
+    """What a batch is about to do, decided before anything is written: the participants
+    to run and those finished earlier (by index), and the Dask client (None: local mode)."""
+
+    to_run: list[int]
+    done: list[int]
+    client: Any = None
+
+
+def plan_batch(spec: BatchSpec, loaded: LoadedExperiment, scheduler: str | None = None) -> BatchPlan:
+    """The batch's :class:`BatchPlan`: a folder of another study, or a scheduler that does
+    not answer, is refused here, before any work."""
+    to_run, done = prepare(spec, loaded)
+    return BatchPlan(to_run, done, None if scheduler is None else connect(scheduler))
+
+
 def run_batch(spec: BatchSpec, *, workers: int = 1, scheduler: str | None = None,
-              loaded: LoadedExperiment | None = None,
+              loaded: LoadedExperiment | None = None, plan: BatchPlan | None = None,
               progress: ProgressCallback | None = None) -> BatchReport:
     """Run the batch's unfinished participants and write ``results.parquet``.
 
     Local mode (no ``scheduler``) runs ``workers`` processes; distributed mode sends one
-    task per participant to the Dask scheduler at ``scheduler`` (``tcp://HOST:PORT``)."""
+    task per participant to the Dask scheduler at ``scheduler`` (``tcp://HOST:PORT``).
+    ``plan``: the batch as :func:`plan_batch` decided it (which ``scheduler`` then
+    need not repeat); the batch closes its client."""
     started = time.perf_counter()
     loaded = loaded if loaded is not None else _load(spec)
-    to_run, done = prepare(spec, loaded)
+    plan = plan if plan is not None else plan_batch(spec, loaded, scheduler)
+    try:
+        return _run_planned(spec, loaded, plan, workers, progress, started)
+    finally:
+        if plan.client is not None:
+            plan.client.close()
+
+
+def _run_planned(spec: BatchSpec, loaded: LoadedExperiment, plan: BatchPlan, workers: int,
+                 progress: ProgressCallback | None, started: float) -> BatchReport:
+    to_run, done = plan.to_run, plan.done
     spec.out.mkdir(parents=True, exist_ok=True)
     (spec.out / "batch.json").write_bytes(orjson.dumps({
         "experiment": str(spec.experiment), "name": loaded.experiment.name,
@@ -260,8 +288,8 @@ def run_batch(spec: BatchSpec, *, workers: int = 1, scheduler: str | None = None
     outcomes: dict[str, int] = {}
     trials = 0
     trial_wall = simulated = 0.0
-    results = _run_local(spec, to_run, workers) if scheduler is None else \
-        _run_distributed(spec, to_run, scheduler)
+    results = _run_local(spec, to_run, workers) if plan.client is None else \
+        _run_distributed(spec, to_run, plan.client)
     for finished in results:
         frame = pd.DataFrame.from_records(finished.rows)
         _write_atomically(frame, _participant_file(spec.out, finished.participant),
@@ -304,25 +332,23 @@ DASK_CONNECT_TIMEOUT = 5.0
 """s; how long to wait for a Dask scheduler to answer, and for its first worker."""
 
 
-def _run_distributed(spec: BatchSpec, indices: Sequence[int], address: str
+def _run_distributed(spec: BatchSpec, indices: Sequence[int], client: Any
                      ) -> Iterator[ParticipantRows]:
-    """Each participant as one task on the Dask cluster at ``address``."""
-    client = connect(address)
-    with contextlib.closing(client):
-        if not indices:
-            return
-        import distributed
+    """Each participant as one task on the Dask cluster of ``client``."""
+    if not indices:
+        return
+    import distributed
 
-        # distributed is untyped: its calls go through Any.
-        dask_completed: Any = distributed.as_completed
-        futures = [client.submit(run_participant, spec, i, pure=False,
-                                 key=f"bikesim-participant-{i}") for i in indices]
-        try:
-            for future in dask_completed(futures):
-                yield future.result()
-        except BaseException:
-            client.cancel(futures)
-            raise
+    # distributed is untyped: its calls go through Any.
+    dask_completed: Any = distributed.as_completed
+    futures = [client.submit(run_participant, spec, i, pure=False,
+                             key=f"bikesim-participant-{i}") for i in indices]
+    try:
+        for future in dask_completed(futures):
+            yield future.result()
+    except BaseException:
+        client.cancel(futures)
+        raise
 
 
 def connect(address: str) -> Any:  # a distributed.Client
