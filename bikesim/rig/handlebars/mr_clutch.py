@@ -127,15 +127,13 @@ def mr_clutch_tick(p: FloatArray, s: FloatArray, qp: FloatArray, delay: FloatArr
         s[Y_CMD] = cmd
         wanted = min(max(cmd, -limit), limit)
         rate = s[Y_RATE] if p[C_IDEAL] != 0.0 else s[Y_RATE_F]
-        if wanted == 0.0:
-            # Nothing to render: the motor keeps what it was doing (at the start: stands
-            # still). Sent ahead in the direction of no torque, its clutch's residual
-            # (coil-off) yield would drag a resting bar away.
-            pass
-        elif wanted * rate < 0.0 and abs(rate) > p[M_STILL]:
+        # With nothing to render (wanted 0) the motor keeps what it was doing (at the start:
+        # stands still). Sent ahead in the direction of no torque, its clutch's residual
+        # (coil-off) yield would drag a resting bar away.
+        if wanted * rate < 0.0 and abs(rate) > p[M_STILL]:
             s[Z_MODE] = -1.0  # passive: motor stopped, the clutch a damper
             s[Z_TARGET] = 0.0
-        else:
+        elif wanted != 0.0:
             s[Z_MODE] = 1.0  # active: the motor runs ahead of the bar in the torque's direction
             s[Z_TARGET] = rate + math.copysign(p[M_SLIP], wanted)
     magnitude = min(abs(s[Y_CMD]), limit)
