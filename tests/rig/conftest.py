@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
+import jsonschema
 import numpy as np
+import orjson
+from mcap.reader import make_reader
 
 from bikesim.rig.handlebars.base import HandlebarUnit
 from bikesim.vehicles.lateral import WhippleLateral
@@ -45,3 +49,20 @@ def hands_off(unit: HandlebarUnit, speed: float, seconds: float, release_deg: fl
         required = lateral.required_steer_torque(0.0, 0.0, 0.0, (out[0], out[1], out[2]), speed)
         angles[k] = math.degrees(out[3])
     return angles
+
+
+def validate_channels(path: Path, topics: list[str]) -> tuple[dict[str, Any], dict[str, int]]:
+    """Validate every message of ``topics`` in the trial file ``path`` against the JSON
+    Schema the file itself holds for its channel; returns the validators by topic and how
+    many messages of each were checked."""
+    seen = dict.fromkeys(topics, 0)
+    with path.open("rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert summary is not None
+        validators = {channel.topic: jsonschema.Draft202012Validator(orjson.loads(
+            summary.schemas[channel.schema_id].data)) for channel in summary.channels.values()}
+        for _schema, channel, message in reader.iter_messages(topics=topics):
+            validators[channel.topic].validate(orjson.loads(message.data))
+            seen[channel.topic] += 1
+    return validators, seen

@@ -10,9 +10,7 @@ from typing import Any
 
 import jsonschema
 import numpy as np
-import orjson
 import pytest
-from mcap.reader import make_reader
 
 from bikesim.protocol.load import LoadedExperiment, load_experiment
 from bikesim.record.mcap import read_trial
@@ -21,6 +19,7 @@ from bikesim.rig.settings import RigSettings
 from bikesim.sim.trial import run_trial
 from tests.conftest import DEMO, ROOT, run_cli
 from tests.protocol.test_bad_input import assert_one_line_error, replace_once
+from tests.rig.conftest import validate_channels
 
 DEMO_RIG = ROOT / "experiments" / "demo-rig.yaml"
 LEANING = ROOT / "experiments" / "demo-leaning.yaml"
@@ -118,23 +117,13 @@ def test_the_summary_holds_each_units_fidelity(hank_trial: tuple[LoadedExperimen
     assert 0 < pedal["rms_speed_error"] < 0.1
     assert pedal["saturated_time"] == 0.0
     assert pedal["estimator_rms_error"] is None  # Hank estimates nothing
-    # The trial's 100 Hz duration in ticks: the fidelity sums count every tick, rested or not.
     assert math.isfinite(handlebar["emulated_inertia"])
 
 
 def test_the_rig_channels_validate_against_their_schemas(
         hank_trial: tuple[LoadedExperiment, Path, Any]) -> None:
     _loaded, path, _summary = hank_trial
-    seen = {"/rig/pedal": 0, "/rig/handlebar": 0}
-    with path.open("rb") as stream:
-        reader = make_reader(stream)
-        summary = reader.get_summary()
-        assert summary is not None
-        validators = {channel.topic: jsonschema.Draft202012Validator(orjson.loads(
-            summary.schemas[channel.schema_id].data)) for channel in summary.channels.values()}
-        for _schema, channel, message in reader.iter_messages(topics=list(seen)):
-            validators[channel.topic].validate(orjson.loads(message.data))
-            seen[channel.topic] += 1
+    validators, seen = validate_channels(path, ["/rig/pedal", "/rig/handlebar"])
     assert min(seen.values()) > 1000
     with pytest.raises(jsonschema.ValidationError):
         validators["/rig/pedal"].validate({"unit": "flywheel_drag"})

@@ -8,10 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-import jsonschema
-import orjson
 import pytest
-from mcap.reader import make_reader
 from pydantic import TypeAdapter
 
 from bikesim.protocol.load import LoadedExperiment, load_experiment
@@ -20,6 +17,7 @@ from bikesim.rig.platform.settings import PlatformSettings
 from bikesim.sim.trial import run_trial
 from tests.conftest import ROOT, run_cli
 from tests.protocol.test_bad_input import assert_one_line_error, demo_copy, line_with
+from tests.rig.conftest import validate_channels
 
 LEANING = ROOT / "experiments" / "demo-platform.yaml"
 MOTORCYCLE = ROOT / "experiments" / "motorcycle-lane-change.yaml"
@@ -53,15 +51,7 @@ def assert_inside_limits(loaded: LoadedExperiment, trial: Any) -> int:
 
 
 def assert_schemas_hold(path: Path) -> None:
-    with path.open("rb") as stream:
-        reader = make_reader(stream)
-        summary = reader.get_summary()
-        assert summary is not None
-        validators = {channel.topic: jsonschema.Draft202012Validator(orjson.loads(
-            summary.schemas[channel.schema_id].data)) for channel in summary.channels.values()}
-        for _schema, channel, message in reader.iter_messages(topics=["/platform/pose",
-                                                                       "/platform/actuators"]):
-            validators[channel.topic].validate(orjson.loads(message.data))
+    validate_channels(path, ["/platform/pose", "/platform/actuators"])
 
 
 @pytest.fixture(scope="module")
