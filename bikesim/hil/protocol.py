@@ -8,7 +8,7 @@ Each packet is one datagram of fixed layout, little-endian, without padding::
 ``version`` is :data:`PROTOCOL_VERSION`; ``seq`` counts the sender's packets and wraps
 from 2³² − 1 to 0; ``stamp_ns`` is the sender's monotonic clock [ns] since its start;
 ``crc`` is ``zlib.crc32`` (CRC-32/ISO-HDLC) of every byte before it. A sensor packet is
-:data:`SENSOR_SIZE` (61) bytes, a command packet :data:`COMMAND_SIZE` (60). The
+:data:`SENSOR_SIZE` (61) bytes, a command packet :data:`COMMAND_SIZE` (64). The
 field-by-field tables, the versioning rule and a worked example are in
 ``docs/rig-protocol.md``.
 
@@ -52,7 +52,7 @@ PLATFORM_ACTUATORS: Final = 6
 
 _HEADER = "<4sHIQ"
 _SENSOR = struct.Struct(_HEADER + "ffiffffffbH")
-_COMMAND = struct.Struct(_HEADER + "fff6fH")
+_COMMAND = struct.Struct(_HEADER + "fff6fHI")
 _CRC = struct.Struct("<I")
 _VERSION = struct.Struct("<H")
 _F32 = struct.Struct("<f")
@@ -63,7 +63,7 @@ HEADER_SIZE: Final = struct.calcsize(_HEADER)
 SENSOR_SIZE: Final = _SENSOR.size + _CRC.size
 """Bytes of a sensor packet (61)."""
 COMMAND_SIZE: Final = _COMMAND.size + _CRC.size
-"""Bytes of a command packet (60)."""
+"""Bytes of a command packet (64)."""
 
 FLOAT32_MAX: Final = _F32.unpack(b"\xff\xff\x7f\x7f")[0]
 """The largest finite float32 (about 3.4028e38)."""
@@ -211,9 +211,10 @@ class CommandPacket:
     of its brake, ≥ 0 (a brake only dissipates); handlebar_torque [N·m] at the steer axis,
     signed; platform_setpoints [m], each actuator's length relative to its home (up to
     :data:`PLATFORM_ACTUATORS`; fewer are padded with 0, the home); flags
-    (:data:`FLAG_FAILSAFE`); seq, the PC's packet count (uint32, wrapping); stamp_ns [ns]
-    on the PC's monotonic clock. Each torque is at the shaft on which the unit's torque
-    limit is stated (:meth:`DeviceLimits.from_rig`).
+    (:data:`FLAG_FAILSAFE`); sensor_seq, the seq of the newest sensor packet the command
+    was computed from (uint32; it lets the rig time the round trip); seq, the PC's packet
+    count (uint32, wrapping); stamp_ns [ns] on the PC's monotonic clock. Each torque is at
+    the shaft on which the unit's torque limit is stated (:meth:`DeviceLimits.from_rig`).
 
     There is no way to bytes but :meth:`encode`, which clamps to the device's limits.
     """
@@ -223,6 +224,7 @@ class CommandPacket:
     handlebar_torque: float = 0.0
     platform_setpoints: tuple[float, ...] = (0.0,) * PLATFORM_ACTUATORS
     flags: int = 0
+    sensor_seq: int = 0
     seq: int = 0
     stamp_ns: int = 0
 
@@ -234,6 +236,7 @@ class CommandPacket:
         object.__setattr__(self, "platform_setpoints",
                            setpoints + (0.0,) * (PLATFORM_ACTUATORS - len(setpoints)))
         _require_int("command", "flags", self.flags, 0, 0xFFFF)
+        _require_int("command", "sensor_seq", self.sensor_seq, 0, _SEQ_MAX)
         _require_int("command", "seq", self.seq, 0, _SEQ_MAX)
         _require_int("command", "stamp_ns", self.stamp_ns, 0, _STAMP_MAX)
 
@@ -248,7 +251,7 @@ class CommandPacket:
         # The one place a command is packed: only a clamped command reaches the wire.
         return _frame(_COMMAND.pack(
             COMMAND_MAGIC, PROTOCOL_VERSION, c.seq, c.stamp_ns, c.pedal_motor_torque,
-            c.pedal_brake_torque, c.handlebar_torque, *c.platform_setpoints, c.flags))
+            c.pedal_brake_torque, c.handlebar_torque, *c.platform_setpoints, c.flags, c.sensor_seq))
 
     @classmethod
     def decode(cls, data: bytes) -> CommandPacket:
@@ -260,8 +263,8 @@ class CommandPacket:
         names = (*_COMMAND_TORQUES, *(f"platform_setpoints[{i}]" for i in range(PLATFORM_ACTUATORS)))
         _require_finite("command", names, (motor, brake, handlebar, *setpoints))
         return cls(pedal_motor_torque=motor, pedal_brake_torque=brake, handlebar_torque=handlebar,
-                   platform_setpoints=setpoints, flags=rest[PLATFORM_ACTUATORS], seq=seq,
-                   stamp_ns=stamp_ns)
+                   platform_setpoints=setpoints, flags=rest[PLATFORM_ACTUATORS],
+                   sensor_seq=rest[PLATFORM_ACTUATORS + 1], seq=seq, stamp_ns=stamp_ns)
 
 
 FAILSAFE_COMMAND: Final = CommandPacket(flags=FLAG_FAILSAFE)
@@ -389,7 +392,8 @@ def _clamped(command: CommandPacket, limits: DeviceLimits) -> tuple[CommandPacke
     flags = command.flags & COMMAND_FLAGS
     if flags & FLAG_FAILSAFE:
         # Zeros as well as the flag, so that a rig that misses the flag still commands nothing.
-        return (CommandPacket(flags=flags, seq=command.seq, stamp_ns=command.stamp_ns),
+        return (CommandPacket(flags=flags, sensor_seq=command.sensor_seq, seq=command.seq,
+                              stamp_ns=command.stamp_ns),
                 ClampReport((), ()))
     m = limits.pedal_motor_torque_max
     h = limits.handlebar_torque_max
@@ -401,8 +405,8 @@ def _clamped(command: CommandPacket, limits: DeviceLimits) -> tuple[CommandPacke
                       for i, (x, (lower, upper)) in enumerate(zip(command.platform_setpoints, strokes,
                                                                   strict=True)))
     clamped = CommandPacket(pedal_motor_torque=motor, pedal_brake_torque=brake, handlebar_torque=handlebar,
-                            platform_setpoints=setpoints, flags=flags, seq=command.seq,
-                            stamp_ns=command.stamp_ns)
+                            platform_setpoints=setpoints, flags=flags,
+                            sensor_seq=command.sensor_seq, seq=command.seq, stamp_ns=command.stamp_ns)
     return clamped, ClampReport(tuple(limited), tuple(non_finite))
 
 

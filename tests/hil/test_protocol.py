@@ -89,9 +89,9 @@ def assert_inside(command: CommandPacket, limits: DeviceLimits) -> None:
 # --- layout and round trips -------------------------------------------------------------------
 
 def test_sizes_are_the_documented_ones() -> None:
-    assert (SENSOR_SIZE, COMMAND_SIZE, protocol.HEADER_SIZE) == (61, 60, 18)
+    assert (SENSOR_SIZE, COMMAND_SIZE, protocol.HEADER_SIZE) == (61, 64, 18)
     assert len(SensorPacket().encode()) == 61
-    assert len(CommandPacket().encode(LIMITS)) == 60
+    assert len(CommandPacket().encode(LIMITS)) == 64
 
 
 @settings(max_examples=200, deadline=None)
@@ -107,12 +107,13 @@ def test_sensor_round_trip_is_exact_to_float32(packet: SensorPacket) -> None:
 @given(st.builds(CommandPacket, pedal_motor_torque=st.floats(-1e5, 1e5),
                  pedal_brake_torque=st.floats(0, 1e5), handlebar_torque=st.floats(-1e5, 1e5),
                  platform_setpoints=st.tuples(*[st.floats(-1e5, 1e5)] * 6),
-                 flags=st.sampled_from([0, FLAG_FAILSAFE]), seq=st.integers(0, (1 << 32) - 1),
-                 stamp_ns=st.integers(0, (1 << 64) - 1)))
+                 flags=st.sampled_from([0, FLAG_FAILSAFE]), sensor_seq=st.integers(0, (1 << 32) - 1),
+                 seq=st.integers(0, (1 << 32) - 1), stamp_ns=st.integers(0, (1 << 64) - 1)))
 def test_command_round_trip_is_exact_to_float32(command: CommandPacket) -> None:
     decoded = CommandPacket.decode(command.encode(GENEROUS))
     if command.failsafe:
-        assert decoded == CommandPacket(flags=FLAG_FAILSAFE, seq=command.seq, stamp_ns=command.stamp_ns)
+        assert decoded == CommandPacket(flags=FLAG_FAILSAFE, sensor_seq=command.sensor_seq,
+                                        seq=command.seq, stamp_ns=command.stamp_ns)
     else:
         assert decoded == replace(
             command, pedal_motor_torque=f32(command.pedal_motor_torque),
@@ -205,7 +206,7 @@ def test_every_truncation_and_an_extra_byte_are_the_wrong_length() -> None:
         with pytest.raises(PacketError, match=f"wrong length: {n} bytes, a sensor packet is 61"):
             SensorPacket.decode(SENSOR_BYTES[:n])
     for n in range(COMMAND_SIZE):
-        with pytest.raises(PacketError, match=f"wrong length: {n} bytes, a command packet is 60"):
+        with pytest.raises(PacketError, match=f"wrong length: {n} bytes, a command packet is 64"):
             CommandPacket.decode(COMMAND_BYTES[:n])
     with pytest.raises(PacketError, match="wrong length: 62 bytes"):
         SensorPacket.decode(SENSOR_BYTES + b"\0")
