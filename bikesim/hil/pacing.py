@@ -9,6 +9,13 @@ waits but starts the tick within microseconds.
 In a trial the master paces every tick at which a component steps; it skips the others
 (nothing would happen in them) and so sleeps through them.
 
+While it paces, the pacer keeps two things from stopping the loop: the garbage
+collector (a full collection takes milliseconds; it runs before the start and not again
+until :meth:`Pacer.finish`, while reference counting still frees nearly everything) and
+the other processes of the machine (the pacing thread asks for real-time scheduling,
+``SCHED_FIFO``, where the system allows it; elsewhere it runs as before and says so in
+:attr:`Pacer.priority`).
+
 A tick *overruns* when its work is not done by the time the next tick is due: the loop
 then starts the next tick late. Overruns are counted, and every tick's lateness (start
 minus due time) is kept, so a run reports its p50, p99 and maximum and nothing is
@@ -17,6 +24,8 @@ silently absorbed.
 
 from __future__ import annotations
 
+import gc
+import os
 import time
 from array import array
 from dataclasses import dataclass
@@ -56,17 +65,50 @@ class TimingWindow:
     lateness_max: float
 
 
+REALTIME_PRIORITY = 50
+"""The ``SCHED_FIFO`` priority of a pacing thread (1–99): above every normal process,
+below the kernel's own real-time threads (interrupt handlers run at 50 too on a
+PREEMPT_RT kernel, which still share by round robin)."""
+
+
+def raise_priority() -> tuple[str, tuple[int, os.sched_param] | None]:
+    """Put the calling thread under ``SCHED_FIFO`` at :data:`REALTIME_PRIORITY`; what it got
+    (for the record), and the policy to give back to :func:`restore_priority` (None: nothing
+    changed)."""
+    if not hasattr(os, "sched_setscheduler"):
+        return "normal (no real-time scheduling on this system)", None
+    previous = (os.sched_getscheduler(0), os.sched_getparam(0))
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+    except OSError as exc:
+        return f"normal (SCHED_FIFO refused: {exc.strerror or exc})", None
+    return f"SCHED_FIFO {REALTIME_PRIORITY}", previous
+
+
+def restore_priority(previous: tuple[int, os.sched_param] | None) -> None:
+    """Give the calling thread back the scheduling :func:`raise_priority` took from it."""
+    if previous is not None:
+        os.sched_setscheduler(0, *previous)
+
+
 class Pacer:
-    """Paces ticks of ``dt`` [s]: :meth:`start` once, then :meth:`wait` before each tick.
+    """Paces ticks of ``dt`` [s]: :meth:`start` once, then :meth:`wait` before each tick,
+    and :meth:`finish` at the end.
 
     ``spin`` [s]: how long before a due time the pacer stops sleeping and spins.
+    ``realtime_priority``: ask for ``SCHED_FIFO`` while pacing (see the module).
     """
 
-    def __init__(self, dt: float, *, spin: float = 0.0008) -> None:
+    def __init__(self, dt: float, *, spin: float = 0.0008, realtime_priority: bool = True) -> None:
         if not dt > 0:
             raise ValueError(f"dt must be > 0, not {dt}")
         self.dt_ns = round(dt * 1e9)
         self.spin_ns = round(spin * 1e9)
+        self.realtime_priority = realtime_priority
+        self.priority = "normal"
+        """How the pacing thread was scheduled (set by :meth:`start`)."""
+        self._restore: tuple[int, os.sched_param] | None = None
+        self._collecting = False
         self._lateness = array("q")
         self._overruns = 0
         self._window_start = 0
@@ -74,7 +116,13 @@ class Pacer:
         self._t0 = 0
 
     def start(self) -> None:
-        """Tick 0 is due now."""
+        """Tick 0 is due now; from here until :meth:`finish` the garbage collector waits and
+        the thread runs at real-time priority if allowed."""
+        if self.realtime_priority:
+            self.priority, self._restore = raise_priority()
+        self._collecting = gc.isenabled()
+        gc.collect()
+        gc.disable()
         self._t0 = time.monotonic_ns()
         self._lateness = array("q")
         self._overruns = 0
@@ -98,6 +146,29 @@ class Pacer:
         late = now - due
         self._lateness.append(late)
         return late
+
+    def finish(self) -> None:
+        """Pacing is over: the thread's scheduling and the garbage collector as before."""
+        if self._collecting:
+            gc.enable()
+            self._collecting = False
+        restore_priority(self._restore)
+        self._restore = None
+
+    @property
+    def ticks(self) -> int:
+        """Ticks paced so far."""
+        return len(self._lateness)
+
+    @property
+    def overruns(self) -> int:
+        """Overruns so far."""
+        return self._overruns
+
+    @property
+    def last_lateness_ns(self) -> int:
+        """The latest tick's lateness [ns] (0 before the first)."""
+        return self._lateness[-1] if self._lateness else 0
 
     def summary(self) -> TimingSummary:
         """The run so far."""
@@ -151,6 +222,9 @@ def paced_floor(dt: float, ticks: int, *, spin: float = 0.0008) -> TimingSummary
     all, against which a real-time trial's is judged."""
     pacer = Pacer(dt, spin=spin)
     pacer.start()
-    for tick in range(ticks):
-        pacer.wait(tick)
+    try:
+        for tick in range(ticks):
+            pacer.wait(tick)
+    finally:
+        pacer.finish()
     return pacer.summary()

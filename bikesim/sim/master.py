@@ -20,6 +20,8 @@ class TickPacer(Protocol):
 
     def wait(self, tick: int) -> int: ...
 
+    def finish(self) -> None: ...
+
 
 @dataclass(frozen=True, slots=True)
 class RunResult:
@@ -159,6 +161,9 @@ class Master:
                 reason = ("interrupted by the operator" if isinstance(exc, KeyboardInterrupt)
                           else f"{type(exc).__name__}: {exc}")
                 phases.end("aborted", ctx.clock.stamp_ns(tick), reason)
+        finally:
+            if pacer is not None:
+                pacer.finish()
         for component in self.components:
             try:
                 component.finish(ctx, tick)

@@ -7,6 +7,8 @@ assertion holds on any machine, however loaded."""
 from __future__ import annotations
 
 import dataclasses
+import gc
+import os
 import time
 from pathlib import Path
 
@@ -28,6 +30,7 @@ def test_no_tick_starts_before_it_is_due_and_the_run_lasts_its_ticks() -> None:
     pacer.start()
     lateness = [pacer.wait(tick) for tick in range(200)]
     elapsed = time.monotonic_ns() - started
+    pacer.finish()
     assert min(lateness) >= 0
     assert elapsed >= 199 * DT * 1e9  # tick 199 is due 199 ms after tick 0
     summary = pacer.summary()
@@ -42,6 +45,7 @@ def test_a_tick_that_runs_past_the_next_due_time_is_an_overrun_and_time_is_caugh
         late.append(pacer.wait(tick))
         if tick == 5:
             time.sleep(0.004)  # this tick's work takes four ticks' time
+    pacer.finish()
     assert pacer.summary().overruns >= 1
     # The due times stay where they were: tick 6 starts about 3 ms late, and the loop
     # runs the next ticks back to back until it is on time again, not 4 ms behind forever.
@@ -58,9 +62,26 @@ def test_the_timing_window_covers_the_ticks_since_the_last_one() -> None:
     for tick in range(10, 15):
         pacer.wait(tick)
     second = pacer.window()
+    pacer.finish()
     assert (first.ticks, second.ticks) == (10, 5)
     assert 0 <= second.lateness_mean <= second.lateness_max
     assert pacer.window().ticks == 0
+
+
+def test_pacing_holds_the_garbage_collector_and_raises_the_priority_until_finish() -> None:
+    scheduled = os.sched_getscheduler(0)
+    pacer = Pacer(DT)
+    pacer.start()
+    try:
+        assert not gc.isenabled()
+        if pacer.priority.startswith("SCHED_FIFO"):
+            assert os.sched_getscheduler(0) == os.SCHED_FIFO
+        else:
+            assert pacer.priority.startswith("normal (")  # and why
+    finally:
+        pacer.finish()
+    assert gc.isenabled()
+    assert os.sched_getscheduler(0) == scheduled
 
 
 def test_the_floor_is_an_empty_paced_loop() -> None:
