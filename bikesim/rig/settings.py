@@ -147,11 +147,42 @@ HandlebarSettings = Annotated[DcMotorSettings | MRClutchSettings | PassiveSpring
                               Field(discriminator="unit")]
 
 
+class LinkSettings(StrictModel):
+    """``rig.link``: the UDP link to a physical (or virtual) rig in real-time mode
+    (``docs/rig-protocol.md``) and what the PC accepts from it.
+
+    rate_hz: sensor packets the rig sends per second (the PC answers each with a command);
+    watchdog [s]: the longest wait for a valid sensor packet before the failsafe (at least
+    two packets); brake_force_max [N]: each wheel's braking force at the road with its lever
+    fully pulled (the rig's calibration; 300 N, about 0.7 g for a 90 kg rider and bicycle on
+    two wheels, is a default, not a measurement); steer_stop [rad]: the bar's mechanical stop,
+    beyond which a measured angle is impossible; pedal_torque_max [N·m at the crank]: a torque
+    no rider can push, beyond which the sensor has failed.
+    """
+
+    rate_hz: int = Field(500, ge=100, le=1000)
+    watchdog: float = Field(0.05, gt=0, le=1.0)
+    brake_force_max: float = Field(300.0, gt=0, le=5000)
+    steer_stop: float = Field(1.0, gt=0, le=1.6)
+    pedal_torque_max: float = Field(300.0, gt=0, le=2000)
+
+    @field_validator("watchdog")
+    @classmethod
+    def _two_packets(cls, value: float, info: ValidationInfo) -> float:
+        rate = info.data.get("rate_hz")
+        if rate is not None and value < 2.0 / rate:
+            raise ValueError(f"must be at least two packet periods, {2.0 / rate:g} s at "
+                             f"rate_hz {rate}")
+        return value
+
+
 class RigSettings(StrictModel):
-    """The ``rig:`` section: a pedal unit and a handlebar unit, either may be left out."""
+    """The ``rig:`` section: a pedal unit and a handlebar unit, either may be left out, and the
+    link to a physical rig in real-time mode."""
 
     pedal: PedalSettings | None = None
     handlebar: HandlebarSettings | None = None
+    link: LinkSettings = Field(default_factory=LinkSettings)
 
 
 class ValidationRunSettings(StrictModel):
