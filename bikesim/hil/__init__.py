@@ -1,1 +1,2 @@
-"""Hardware in the loop: real-time pacing, the rig's packet protocol and the device link to a physical rig."""
+"""Hardware in the loop: real-time pacing, the rig's packet protocol and the device link,
+a participant's controls in the loop, the operator's view and the virtual rig."""

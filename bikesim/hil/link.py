@@ -363,29 +363,45 @@ class RigEndpoint(_UdpEnd):
         super().__init__(local, remote)
         self.stats = RigStats()
 
+    @property
+    def has_peer(self) -> bool:
+        """Whether there is a PC to send to: a remote, or the sender of a valid command."""
+        return (self._remote or self._sender) is not None
+
     def send_sensor(self, packet: SensorPacket) -> bool:
         """Send ``packet`` as it is (its own seq and stamp); False if the socket could not
         take it. With no remote and no command received yet there is no PC to send to: a
         :class:`LinkError`."""
+        return self.send_bytes(packet.encode())
+
+    def send_bytes(self, data: bytes) -> bool:
+        """Send the datagram ``data`` as it is (a packet, or a fault injector's corrupted
+        one) to the PC, counted as sent; False if the socket could not take it."""
         target = self._remote if self._remote is not None else self._sender
         if target is None:
             raise LinkError(f"{self._local} has no PC to send to: give remote, or receive a command first")
-        sent = self._send(packet.encode(), target)
+        sent = self._send(data, target)
         self.stats.sent += sent
         return sent
 
-    def receive_command(self, timeout_s: float = 0.0) -> CommandPacket | None:
+    def receive_commands(self, timeout_s: float = 0.0) -> list[CommandPacket]:
         """Read every waiting datagram, waiting up to ``timeout_s`` [s] for the first, and
-        return the last valid command among them (None if there was none)."""
+        return the valid commands among them in the order they arrived."""
         sock = self._open()
         if timeout_s > 0.0:
             select.select([sock], [], [], timeout_s)
-        last: CommandPacket | None = None
+        commands: list[CommandPacket] = []
         for data, sender in self._datagrams(self.stats):
             try:
-                last = CommandPacket.decode(data)
+                commands.append(CommandPacket.decode(data))
             except PacketError:
                 self.stats.corrupt += 1
                 continue
             self._sender = sender
-        return last
+        return commands
+
+    def receive_command(self, timeout_s: float = 0.0) -> CommandPacket | None:
+        """Read every waiting datagram, waiting up to ``timeout_s`` [s] for the first, and
+        return the last valid command among them (None if there was none)."""
+        commands = self.receive_commands(timeout_s)
+        return commands[-1] if commands else None

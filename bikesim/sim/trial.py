@@ -7,6 +7,7 @@ import dataclasses
 import hashlib
 import os
 import tempfile
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -16,7 +17,8 @@ import numpy as np
 import orjson
 
 import bikesim
-from bikesim.errors import BikesimError
+from bikesim.errors import BikesimError, InputError
+from bikesim.hil.component import LinkRider, RiderWiring
 from bikesim.hil.pacing import Pacer, timing_channel
 from bikesim.protocol.experiment import MotorcycleRiderSettings, RiderSettings
 from bikesim.protocol.load import LoadedExperiment, TrialPlan
@@ -29,6 +31,7 @@ from bikesim.rig.build import build_handlebar, build_pedal
 from bikesim.rig.component import RigHandlebar, RigPedal
 from bikesim.rig.handlebars.dc_motor import Eq28Decomposition
 from bikesim.rig.platform.component import PlatformComponent
+from bikesim.rig.settings import FlywheelDragSettings, MotorGeneratorSettings, ServoBrakeSettings
 from bikesim.sim.clock import seconds_to_ns
 from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.detection import CrossingDetector
@@ -44,6 +47,7 @@ from bikesim.traffic.sumo import EGO_ID, SumoSimulation, sumo_version
 from bikesim.traffic.witness import read_witness, witness_options
 from bikesim.vehicles.bicycle import BicycleInputs, BicycleLongitudinal, WhippleBicycle
 from bikesim.vehicles.lateral import WhippleLateral
+from bikesim.vehicles.longitudinal import LongitudinalModel
 from bikesim.vehicles.motorcycle_vehicle import MotorcycleVehicle
 
 
@@ -71,9 +75,10 @@ def planned_vehicles(loaded: LoadedExperiment, plan: TrialPlan) -> list[PlannedV
         design, loaded.scenario.crossing(design.lane).conflict_lane_pos, step_ns)]
 
 
-def _bicycle(loaded: LoadedExperiment, rig: _Rig) -> BicycleLongitudinal:
+def _bicycle(loaded: LoadedExperiment, rig: _Rig, *, by_angle: bool = False) -> BicycleLongitudinal:
     """The straight-line bicycle, or the leaning one when the experiment asks for it, driven
-    through the rig's units when there are any."""
+    through the rig's units when there are any; ``by_angle``: a leaning one steered by the
+    bar's angle whatever the experiment says (a participant's hands are on a real bar)."""
     settings = loaded.experiment.bicycle
     if settings is None or loaded.bicycle is None:
         raise BikesimError("the experiment has no bicycle")
@@ -83,7 +88,7 @@ def _bicycle(loaded: LoadedExperiment, rig: _Rig) -> BicycleLongitudinal:
         return BicycleLongitudinal(loaded.bicycle, loaded.scenario.path, dt, settings.integrator,
                                    inputs=inputs)
     # A handlebar unit measures the bar's angle, which steers the model.
-    steer_input = "angle" if rig.handlebar is not None else settings.lateral.steer_input
+    steer_input = "angle" if rig.handlebar is not None or by_angle else settings.lateral.steer_input
     return WhippleBicycle(loaded.bicycle, loaded.scenario.path, dt, WhippleLateral(loaded.lateral),
                           length=settings.length, steer_input=steer_input,
                           integrator=settings.integrator, inputs=inputs)
@@ -139,6 +144,51 @@ class _Ridden:
     width: float
     rig: tuple[RigPedal | RigHandlebar, ...] = ()
     """The rig's pedal and handlebar units between them, if any."""
+
+
+Controls = Callable[[RiderWiring, float], Component]
+"""What makes a participant's controls for a trial (a rig link, a script) from the wiring
+and the master's tick [s]."""
+
+
+def participant_wiring(loaded: LoadedExperiment) -> RiderWiring:
+    """What the experiment's bicycle and platform offer a participant's controls; an
+    :class:`InputError` for what they cannot drive yet (a motorcycle, a flywheel that makes
+    the speed), so that a real-time session stops before its first trial."""
+    experiment = loaded.experiment
+    settings = experiment.bicycle
+    if settings is None or loaded.bicycle is None:
+        raise InputError("a participant's controls drive a bicycle; this experiment rides a "
+                         "motorcycle, which real-time mode does not drive yet", field="rider.model",
+                         value=experiment.rider.model, has_value=True)
+    steers = loaded.lateral is not None and settings.lateral is not None
+    wiring = RiderWiring(steers=steers, renders_steer=steers, platform=experiment.platform is not None,
+                         upright_below=loaded.steering.engage_speed if loaded.steering else 0.0)
+    pedal = None if experiment.rig is None else experiment.rig.pedal
+    if pedal is None:
+        return wiring
+    if isinstance(pedal, FlywheelDragSettings):
+        raise InputError("a flywheel_drag rig makes the speed itself, which real-time mode does "
+                         "not take from the link yet; use a motor_generator or servo_brake pedal",
+                         field="rig.pedal.unit", value=pedal.unit, has_value=True)
+    assert isinstance(pedal, MotorGeneratorSettings | ServoBrakeSettings)
+    params = loaded.bicycle
+    # The brake renders the road's resistance at the shaft its limit is stated for: the
+    # generator's at the pedal (F·G·r/η, as F_drive = T·η/(G·r)), the MR brake's at the wheel.
+    lever = (params.gear_ratio * params.wheel_radius / params.drivetrain_efficiency
+             if isinstance(pedal, MotorGeneratorSettings) else params.wheel_radius)
+    return dataclasses.replace(wiring, resistance=LongitudinalModel(params).resistance,
+                               pedal_field="pedal_brake_torque", newton_metres_per_newton=lever)
+
+
+def _controlled(loaded: LoadedExperiment, controls: Controls) -> _Ridden:
+    """A participant's controls (no synthetic rider, no emulated rig units: the rig is real)
+    on the experiment's bicycle."""
+    wiring = participant_wiring(loaded)
+    settings = loaded.experiment.bicycle
+    assert settings is not None
+    return _Ridden(controls(wiring, loaded.clock.dt), _bicycle(loaded, _Rig(None, None), by_angle=True),
+                   settings.length, settings.width)
 
 
 def _rider_and_vehicle(loaded: LoadedExperiment) -> _Ridden:
@@ -205,13 +255,18 @@ def _attach_network(writer: TrialWriter, out_file: Path, network: bytes, sha256:
 
 
 def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_file: Path | None,
-              *, pace: float | None = None, pacer: Pacer | None = None) -> TrialResult:
+              *, pace: float | None = None, pacer: Pacer | None = None,
+              controls: Controls | None = None, observers: Sequence[Component] = ()) -> TrialResult:
     """Run one trial into ``out_file``; the file is finished whatever happens.
 
     ``out_file`` None: no file and no recording at all, only the summary (batch studies
     that keep no trial files). ``pace``: simulated seconds per wall-clock second;
     ``pacer``: real time tick by tick (see :meth:`Master.run`), its timing logged on
-    ``/hil/timing`` and summed up in the summary's ``realtime``."""
+    ``/hil/timing`` and summed up in the summary's ``realtime``. ``controls``: a
+    participant's controls instead of the synthetic rider (a rig over the device link,
+    :meth:`bikesim.hil.connect.RigConnection.rider`, or a script); a link's platform is
+    brought home over it after the trial. ``observers``: components that only read the bus
+    (the operator's view)."""
     experiment = loaded.experiment
     scenario = loaded.scenario
     clock = loaded.clock
@@ -253,7 +308,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
             _attach_network(writer, out_file, network, network_sha256)
             writer.checkpoint()
         traffic_settings = experiment.traffic
-        ridden = _rider_and_vehicle(loaded)
+        ridden = _rider_and_vehicle(loaded) if controls is None else _controlled(loaded, controls)
         length, width = ridden.length, ridden.width
         ego = None if traffic_settings.ego == "off" else Ego(traffic_settings.ego, length, width)
         witness = (Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="bikesim-loops-")))
@@ -285,6 +340,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 CrossingDetector(scenario.crossings, length, width, clock.dt,
                                  vehicle_overhang=_vehicle_overhang(loaded, vehicles),
                                  end_on_collision=traffic_settings.on_collision == "end_trial"),
+                *observers,
                 *(() if recorder is None else (recorder,)),
             ]
             master = Master(ctx, components)
@@ -293,6 +349,9 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 "timeout", clock.stamp_ns(tick), f"no crossing within {plan.timeout:g} s"),
                 label="timeout")
             result = master.run(max_ticks=timeout_tick + 1, pace=pace, pacer=pacer)
+            if isinstance(ridden.rider, LinkRider):
+                ridden.rider.home(None if platform is None else platform.home_positions,
+                                  0.0 if platform is None else platform.period_s)
         if witness is not None and result.error is None:
             # SUMO has closed and written its loops' output: their passages go to the
             # file beside bikesim's arrivals and passes.
@@ -313,7 +372,8 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         summary.update({c.name: measures for c in components if (measures := c.measures())})
         if pacer is not None:
             timing = pacer.summary()
-            summary["realtime"] = {**dataclasses.asdict(timing), "overrun_share": timing.overrun_share}
+            summary["realtime"] = {**dataclasses.asdict(timing), "overrun_share": timing.overrun_share,
+                                   "priority": pacer.priority}
         if writer is not None and recorder is not None:
             writer.write(recorder.summary_channel, end_ns, summary)
             writer.add_metadata("trial", {**trial_metadata, "outcome": summary["outcome"],

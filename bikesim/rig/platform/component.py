@@ -15,10 +15,15 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
+
 from bikesim.record.channels import ChannelSpec, number_array, object_schema
 from bikesim.record.recorder import BusChannel
 from bikesim.rig.platform.cueing import MotionPlatform, PlatformConfig
 from bikesim.sim.component import Component, TrialContext
+
+FloatArray = npt.NDArray[np.float64]
 
 POSE_FIELDS = ("pose", "command_pose", "tilt", "cued_specific_force", "vehicle_specific_force",
                "cued_angular_rate", "vehicle_angular_rate")
@@ -75,6 +80,8 @@ class PlatformComponent(Component):
         self.writes = (*(f"platform.{name}" for name in POSE_FIELDS),
                        *(f"platform.actuator_{name}" for name in ACTUATOR_FIELDS))
         self.home_time: float | None = None
+        self.home_positions: FloatArray | None = None
+        """After the trial: the actuator positions [m] of every period of the return home."""
 
     def bus_channels(self) -> tuple[BusChannel, ...]:
         """What the recorder logs of the platform."""
@@ -125,6 +132,7 @@ class PlatformComponent(Component):
     def finish(self, ctx: TrialContext, end_tick: int) -> None:
         """Bring the platform home at limited speed, whatever ended the trial."""
         rows = self.platform.return_home()
+        self.home_positions = rows
         self.home_time = (len(rows) - 1) * self.period_s
         ctx.events.record("platform_home", end_tick * self.dt_ns, duration=self.home_time,
                           largest_offset=float(abs(rows[0]).max()))

@@ -1,0 +1,68 @@
+"""A session's connection to its rig: opened once, answered before any trial starts.
+
+The PC binds a free local port and sends failsafe commands to the rig's address until a
+sensor packet comes back (the rig learns where the PC is from the first command it
+receives). An address that cannot be parsed, resolved or bound, or a rig that does not
+answer within ``answer_within`` seconds, is an :class:`~bikesim.errors.InputError`: the
+session stops with one line and exit code 2 before any trial has started.
+"""
+
+from __future__ import annotations
+
+import select
+import time
+from types import TracebackType
+from typing import Self
+
+from bikesim.errors import InputError
+from bikesim.hil.component import LinkRider, RiderWiring
+from bikesim.hil.link import DeviceLink, parse_udp
+from bikesim.hil.protocol import FAILSAFE_COMMAND, DeviceLimits
+from bikesim.rig.settings import LinkSettings
+
+HELLO_PERIOD_S = 0.02
+"""s between the failsafe commands that call the rig while waiting for its answer."""
+
+
+class RigConnection:
+    """The link to the rig at ``address`` (``udp://HOST:PORT``) for a whole session, every
+    command clamped to ``limits``; use it in a ``with`` block."""
+
+    def __init__(self, address: str, settings: LinkSettings, limits: DeviceLimits, *,
+                 answer_within: float = 2.0) -> None:
+        host, _ = parse_udp(address)
+        self.address = address
+        self.settings = settings
+        self.answer_within = answer_within
+        local = "udp://[::]:0" if ":" in host else "udp://0.0.0.0:0"
+        self.link = DeviceLink(local, address, limits, stale_after_s=settings.watchdog)
+
+    def __enter__(self) -> Self:
+        self.link.__enter__()
+        try:
+            self._await_rig()
+        except BaseException:
+            self.link.close()
+            raise
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.link.__exit__(exc_type, exc, traceback)
+
+    def _await_rig(self) -> None:
+        link = self.link
+        deadline = time.monotonic() + self.answer_within
+        while time.monotonic() < deadline:
+            link.send(FAILSAFE_COMMAND, time.monotonic_ns())
+            select.select([link.fileno()], [], [], HELLO_PERIOD_S)
+            if link.poll(time.monotonic_ns()) is not None:
+                return
+        raise InputError(f"no rig answers there: no valid sensor packet within "
+                         f"{self.answer_within:g} s (is the rig or `bikesim virtual-rig` running, "
+                         "and the address right?)", field="--rig", value=self.address,
+                         has_value=True)
+
+    def rider(self, wiring: RiderWiring, period_s: float) -> LinkRider:
+        """The trial's rider component: this link, stepped every ``period_s`` [s]."""
+        return LinkRider(self.link, self.settings, period_s, wiring, self.address)
