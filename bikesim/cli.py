@@ -10,7 +10,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
@@ -18,6 +18,9 @@ from rich.table import Table
 
 from bikesim.errors import BikesimError, InputError
 from bikesim.rig.cli import rig_app
+
+if TYPE_CHECKING:
+    from bikesim.hil.virtual_rig import Faults
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Traffic-crossing experiments on riding simulators, in lockstep with SUMO.")
@@ -96,16 +99,26 @@ def run(
     realtime: Annotated[bool, typer.Option(
         "--realtime", help="Pace every tick to the wall clock (tick k due at t0 + k·dt, sleep "
              "then spin), logging the timing on /hil/timing and counting overruns.")] = False,
+    rig: Annotated[str | None, typer.Option(
+        help="With --realtime: the participant rides the rig at udp://HOST:PORT (a physical "
+             "rig or `bikesim virtual-rig`) instead of the synthetic rider; link settings in "
+             "the experiment's rig.link.")] = None,
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial.
 
     Run again after a crash, a kill or Ctrl-C, it resumes at the first unfinished trial."""
-    _guarded(lambda: _run(file, participant, out, pace, new_session, realtime))
+    _guarded(lambda: _run(file, participant, out, pace, new_session, realtime, rig))
 
 
 def _run(file: Path, participant: str | None, out: Path | None, pace: float | None,
-         new_session: bool = False, realtime: bool = False) -> None:
+         new_session: bool = False, realtime: bool = False, rig: str | None = None) -> None:
+    import contextlib
+
+    from bikesim.hil.component import FailsafeError
+    from bikesim.hil.connect import RigConnection
+    from bikesim.hil.operator import OperatorView
     from bikesim.hil.pacing import Pacer, warm_up
+    from bikesim.hil.protocol import DeviceLimits
     from bikesim.protocol.load import load_experiment
     from bikesim.record.mcap import partial_path
     from bikesim.record.resume import (
@@ -117,8 +130,12 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
         trial_name,
     )
     from bikesim.review.tables import GAP_COLUMNS, RESULT_COLUMNS, gap_rows, result_row
-    from bikesim.sim.trial import run_trial
+    from bikesim.rig.settings import RigSettings
+    from bikesim.sim.trial import participant_wiring, planned_vehicles, run_trial
 
+    if rig is not None and not realtime:
+        raise InputError("a participant on a rig rides in real time; add --realtime", field="--rig",
+                         value=rig, has_value=True)
     if pace is not None and not pace > 0:
         raise InputError("must be > 0 (simulated seconds per wall-clock second)", field="--pace",
                          value=pace, has_value=True)
@@ -134,7 +151,18 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
     study = Study(experiment.name, who, experiment.seed, loaded.sha256,
                   tuple(plan.index for plan in plans), tuple(plan.conditions() for plan in plans),
                   resolved_json(loaded.resolved_yaml))
-    with participant_lock(root):
+    links = contextlib.ExitStack()
+    connection = None
+    if rig is not None:
+        participant_wiring(loaded)  # what the link cannot drive is refused before anything runs
+        settings = experiment.rig if experiment.rig is not None else RigSettings()
+        platform = experiment.platform
+        # The rig must answer before anything is written (a silent rig is bad input, exit 2).
+        connection = links.enter_context(RigConnection(rig, settings.link, DeviceLimits.from_rig(
+            settings, None if platform is None else platform.to_config())))
+        stderr.print(f"rig at {rig} answers ({settings.link.rate_hz} Hz, watchdog "
+                     f"{settings.link.watchdog * 1e3:g} ms)")
+    with links, participant_lock(root):
         # Everything is decided before anything is written: a refusal changes nothing.
         session_plan = prepare_session(root, study, new_session=new_session)
         for line in session_plan.report(who):
@@ -161,7 +189,12 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
             session.append("trial_start", trial=plan.index, file=path.name)
             stderr.print(f"trial {plan.index}/{len(plans)} …", highlight=False)
             pacer = Pacer(loaded.clock.dt) if realtime else None
-            result = run_trial(ridden, plan, who, path, pace=pace, pacer=pacer)
+            view = () if pacer is None or not sys.stderr.isatty() else (OperatorView(
+                who, plan, len(plans), planned_vehicles(ridden, plan), pacer,
+                None if connection is None else connection.link.stats, sys.stderr),)
+            result = run_trial(ridden, plan, who, path, pace=pace, pacer=pacer,
+                               controls=None if connection is None else connection.rider,
+                               observers=view)
             timing = result.summary.get("realtime")
             if timing is not None:
                 stderr.print(f"trial {plan.index} real time: {timing['ticks']} ticks, "
@@ -169,6 +202,12 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
                              f"{timing['lateness_p50'] * 1e6:.0f} µs, p99 "
                              f"{timing['lateness_p99'] * 1e6:.0f} µs, max "
                              f"{timing['lateness_max'] * 1e6:.0f} µs")
+            link = result.summary.get("rig_link")
+            if link is not None:
+                stderr.print(f"trial {plan.index} link: {link['accepted']} packets used, "
+                             f"{link['lost']} lost ({link['loss_share']:.1%}), {link['corrupt']} "
+                             f"corrupt, {link['out_of_order'] + link['duplicate']} disordered, "
+                             f"{link['late']} late")
             session.append("trial_end", trial=plan.index, file=path.name,
                            outcome=result.summary["outcome"], reason=result.summary["reason"])
             table.add_row(*result_row(plan.index, result.summary))
@@ -181,12 +220,99 @@ def _run(file: Path, participant: str | None, out: Path | None, pace: float | No
                                  "(aborted) and kept; run the same command again to run it again "
                                  "and go on")
                     raise result.error
+                if isinstance(result.error, FailsafeError):
+                    # No next trial until the operator has looked: running the command again
+                    # is the confirmation.
+                    raise BikesimError(f"trial {plan.index} aborted by the failsafe "
+                                       f"({result.summary['reason']}); torques were set to 0 and "
+                                       f"the platform brought home; its file {path} is finished. "
+                                       "Check the rider and the rig, then run the same command "
+                                       "again to go on")
                 raise BikesimError(f"trial {plan.index} aborted ({result.summary['reason']}); "
                                    f"its file {path} is finished and readable; run the same "
                                    "command again to run it again and go on")
         stdout.print(table)
         stdout.print(gaps)
         stdout.print(f"trial files: {folder}")
+
+
+@app.command("virtual-rig")
+def virtual_rig(
+    listen: Annotated[str, typer.Option(help="Where the rig listens, udp://HOST:PORT (port 0: "
+                                             "any free port, printed).")],
+    rig: Annotated[Path, typer.Option(help="Rig YAML file, or the experiment's (its rig.link sets "
+                                           "the packet rate).")],
+    rider: Annotated[str, typer.Option(
+        help="synthetic (waits --go-after s, then pushes --torque N·m) or a script CSV file "
+             "(time,pedal_torque,front_brake,rear_brake,handlebar_angle).")] = "synthetic",
+    go_after: Annotated[float, typer.Option(help="Synthetic rider: seconds into each trial "
+                                                 "before it pushes off.")] = 3.0,
+    torque: Annotated[float, typer.Option(help="Synthetic rider: its pedal torque [N·m].")] = 30.0,
+    loss: Annotated[float, typer.Option(help="Fault: share of sensor packets not sent.")] = 0.0,
+    delay: Annotated[float, typer.Option(help="Fault: seconds added to every sensor packet.")] = 0.0,
+    corrupt: Annotated[float, typer.Option(help="Fault: share of sensor packets with a flipped "
+                                                "bit.")] = 0.0,
+    silent_after: Annotated[float | None, typer.Option(
+        help="Fault: seconds into each trial after which the rig sends nothing.")] = None,
+    stuck: Annotated[str | None, typer.Option(
+        help="Fault: a sensor stuck at a value from some time into each trial, "
+             "NAME=VALUE@SECONDS.")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the loss and corruption draws.")] = 0,
+    duration: Annotated[float | None, typer.Option(
+        help="Stop after this many seconds (default: at Ctrl-C or SIGTERM).")] = None,
+    log: Annotated[Path | None, typer.Option(help="Write every command received to this file, "
+                                               "one JSON line each.")] = None,
+    stats: Annotated[Path | None, typer.Option(help="Write what the rig counted, and the round "
+                                                 "trip's p50/p99/max, to this JSON file at exit.")
+                     ] = None,
+) -> None:
+    """A rig's firmware and its rider in this process, speaking the rig protocol: rehearse a
+    real-time session, or test one, without hardware."""
+    from bikesim.hil.virtual_rig import Faults, StuckSensor
+
+    _guarded(lambda: _virtual_rig(listen, rig, rider, go_after, torque, Faults(
+        loss=loss, delay=delay, corrupt=corrupt, silent_after=silent_after,
+        stuck=None if stuck is None else StuckSensor.parse(stuck), seed=seed), duration, log, stats))
+
+
+def _virtual_rig(listen: str, rig_file: Path, rider: str, go_after: float, torque: float,
+                 faults: Faults, duration: float | None, log: Path | None, stats: Path | None) -> None:
+    import threading
+
+    from bikesim.hil.script import RiderScript, load_script
+    from bikesim.hil.virtual_rig import VirtualRig, stop_on_signals, write_stats
+    from bikesim.protocol.load import load_experiment
+    from bikesim.protocol.yamlio import load_yaml
+    from bikesim.rig.build import load_rig_file
+    from bikesim.rig.settings import RigSettings
+
+    data = load_yaml(rig_file).data
+    if isinstance(data, dict) and "name" in data:  # an experiment: its rig section, if any
+        section = load_experiment(rig_file).experiment.rig
+        settings = (section if section is not None else RigSettings()).link
+    else:
+        settings = load_rig_file(rig_file).rig.link
+    if rider == "synthetic":
+        if not (go_after >= 0 and 0 < torque <= settings.pedal_torque_max):
+            raise InputError(f"--go-after must be ≥ 0 s and --torque in (0, {settings.pedal_torque_max:g}] "
+                             "N·m", field="--torque", value=torque, has_value=True)
+        script = RiderScript.push_off(go_after, torque)
+    else:
+        script = load_script(Path(rider))
+    stop = threading.Event()
+    stop_on_signals(stop)
+    virtual = VirtualRig(listen, settings, script, faults, command_log=log)
+
+    def ready(address: str) -> None:
+        stdout.print(f"virtual rig listening on {address} ({settings.rate_hz} Hz)")
+        sys.stdout.flush()
+
+    result = virtual.run(duration=duration, stop=stop, ready=ready)
+    if stats is not None:
+        write_stats(result, stats)
+    summary = result.as_dict()
+    stdout.print(f"virtual rig: {summary['sent']} sensor packets sent, {summary['commands']} "
+                 f"commands received over {summary['trials']} trials")
 
 
 @app.command()

@@ -1,0 +1,254 @@
+"""Real-time trials end to end: the lockstep loop paced at 1 kHz, the device link on
+loopback, and ``bikesim virtual-rig`` in its own process at 500 Hz, with and without faults.
+
+These run in real time (a trial takes its simulated seconds of wall clock). Their bounds
+are the link's own: a packet every 2 ms, used at the next 1 ms tick.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+from functools import cache
+from itertools import pairwise
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from bikesim.hil.component import ScriptedRider
+from bikesim.hil.connect import RigConnection
+from bikesim.hil.pacing import Pacer
+from bikesim.hil.protocol import DeviceLimits
+from bikesim.hil.script import load_script
+from bikesim.protocol.load import LoadedExperiment, load_experiment
+from bikesim.review.trial import open_trial
+from bikesim.sim.trial import TrialResult, run_trial
+from tests.conftest import run_cli
+from tests.hil.virtual import DEMO_REALTIME, PUSH_OFF, RigProcess, virtual_rig
+from tests.rig.conftest import validate_channels
+
+LINK_PERIOD = 1 / 500  # s, the experiment's rig.link.rate_hz
+TICK = 1e-3  # s, its timestep
+# The link delays the controls by at most: the rig's wait for its next send (a link
+# period) after the trial's first command starts its clock, the wait for the loop's next
+# tick (one tick) and the loopback transit, taken as one more tick on a loaded machine.
+LINK_LAG = LINK_PERIOD + 2 * TICK
+TIMES = ("start_moving", "start_delay", "duration")
+LANE_TIMES = ("entry", "exit")
+
+
+@cache
+def _loaded() -> LoadedExperiment:
+    return load_experiment(DEMO_REALTIME)
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory: pytest.TempPathFactory) -> TrialResult:
+    """The trial in simulated mode with the script on the bus; it also loads the compiled
+    kernels before any trial is paced, as ``bikesim run --realtime`` warms up."""
+    loaded = _loaded()
+    link = loaded.experiment.rig.link  # type: ignore[union-attr]
+    script = load_script(PUSH_OFF)
+    return run_trial(loaded, loaded.trials[0], "P01", tmp_path_factory.mktemp("simulated") / "trial.mcap",
+                     controls=lambda wiring, dt: ScriptedRider(script, link, dt, wiring))
+
+
+# A shared machine can stall a process for tens of milliseconds now and then; a test of
+# anything but the watchdog gives it room, so that such a stall is not taken for a rig gone
+# silent. The watchdog's own test keeps the experiment's 50 ms.
+ROOMY_WATCHDOG = 0.25  # s
+
+
+def _realtime(folder: Path, rig: RigProcess, *, watchdog: float = ROOMY_WATCHDOG) -> TrialResult:
+    loaded = _loaded()
+    experiment = loaded.experiment
+    assert experiment.rig is not None and experiment.platform is not None
+    limits = DeviceLimits.from_rig(experiment.rig, experiment.platform.to_config())
+    settings = experiment.rig.link.model_copy(update={"watchdog": watchdog})
+    with RigConnection(rig.address, settings, limits) as connection:
+        return run_trial(loaded, loaded.trials[0], "P01", folder / "realtime.mcap",
+                         pacer=Pacer(loaded.clock.dt), controls=connection.rider)
+
+
+def _active(commands: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [c for c in commands if not c["flags"]]
+
+
+def test_a_realtime_trial_on_the_virtual_rig_matches_the_simulated_one(
+        tmp_path: Path, simulated: TrialResult) -> None:
+    with virtual_rig(tmp_path, "--rider", str(PUSH_OFF)) as rig:
+        realtime = _realtime(tmp_path, rig)
+    assert realtime.error is None
+    s, r = simulated.summary, realtime.summary
+    assert s["outcome"] == r["outcome"] == "cleared"
+    assert r["accepted_gap"] == s["accepted_gap"]
+    # The link can only delay the rider, by at most its lag.
+    for name in TIMES:
+        assert 0.0 <= r[name] - s[name] <= LINK_LAG, name
+    for lane_s, lane_r in zip(s["lanes"], r["lanes"], strict=True):
+        for name in LANE_TIMES:
+            assert 0.0 <= lane_r[name] - lane_s[name] <= LINK_LAG, (lane_s["lane"], name)
+        assert lane_r["time_to_spare"] == pytest.approx(lane_s["time_to_spare"], abs=LINK_LAG)
+        # A car at its 11.2 m/s moves 4.5 cm in the lag.
+        assert lane_r["min_distance"]["value"] == pytest.approx(lane_s["min_distance"]["value"],
+                                                                abs=11.2 * LINK_LAG)
+        assert lane_r["gaps"] == lane_s["gaps"]
+    link = r["rig_link"]
+    assert link["accepted"] > 0.9 * r["duration"] / LINK_PERIOD
+    assert (link["corrupt"], link["lost"], link["limited"], link["non_finite"]) == (0, 0, 0, 0)
+    assert r["realtime"]["ticks"] == realtime.ticks
+    # The rig rendered the road's resistance and the platform moved.
+    active = _active(rig.commands)
+    assert max(c["pedal_brake_torque"] for c in active) > 0.0
+    assert max(abs(x) for c in active for x in c["platform_setpoints"]) > 1e-4
+    assert rig.stats["round_trips"] > 0.9 * link["accepted"]
+    # The file is the same file as in simulated mode, with the timing beside it.
+    view = open_trial(realtime.path)  # type: ignore[arg-type]
+    assert view.summary["outcome"] == "cleared"
+    _, seen = validate_channels(realtime.path, ["/hil/timing", "/bike/state", "/platform/actuators"])  # type: ignore[arg-type]
+    assert min(seen.values()) > 0
+
+
+@pytest.mark.usefixtures("simulated")
+def test_silence_fires_the_watchdog_zeroes_the_commands_and_homes_the_platform(tmp_path: Path) -> None:
+    silent_at = 3.0  # s into the trial, a second after pushing off: the platform has moved
+    with virtual_rig(tmp_path, "--rider", str(PUSH_OFF), "--silent-after", str(silent_at)) as rig:
+        result = _realtime(tmp_path, rig, watchdog=_loaded().experiment.rig.link.watchdog)  # type: ignore[union-attr]
+    summary = result.summary
+    assert summary["outcome"] == "aborted"
+    assert "watchdog 50 ms" in summary["reason"]
+    view = open_trial(result.path)  # type: ignore[arg-type]
+    assert view.summary["outcome"] == "aborted"
+    failsafe = next(e for e in view.events if e["kind"] == "link_failsafe")
+    # Fired within 60 ms of the last valid packet, so within 60 ms of the silence.
+    assert failsafe["since_last_valid"] <= 0.060
+    assert summary["duration"] == pytest.approx(silent_at, abs=0.060 + LINK_LAG)
+    # What reached the rig after the last answer to a sensor packet: no torque at all, and
+    # the platform on its way home within its limits, then the failsafe.
+    commands = rig.commands
+    last_answer = max(i for i, c in enumerate(commands) if not c["flags"] and c["pedal_brake_torque"])
+    after = commands[last_answer + 1:]
+    assert after and after[-1]["flags"] == 1
+    homing = _active(after)
+    assert all(c["pedal_brake_torque"] == c["pedal_motor_torque"] == c["handlebar_torque"] == 0.0
+               for c in homing)
+    limits = _loaded().experiment.platform.to_config().actuator_limits()  # type: ignore[union-attr]
+    period = _loaded().experiment.platform.period  # type: ignore[union-attr]
+    setpoints = [c["platform_setpoints"][:len(limits)] for c in homing]
+    assert max(abs(x) for x in setpoints[0]) > 1e-4  # it had somewhere to come home from
+    assert setpoints[-1] == [0.0] * len(limits)
+    for before, now in pairwise(setpoints):  # the hold at the abort, then the return home
+        for a, b, limit in zip(before, now, limits, strict=True):
+            assert abs(b - a) / period <= limit.max_velocity * (1 + 1e-6) + 1e-6
+    assert result.error is not None
+
+
+def test_corrupt_packets_are_counted_and_refused_and_the_trial_goes_on(tmp_path: Path,
+                                                                      simulated: TrialResult) -> None:
+    with virtual_rig(tmp_path, "--rider", str(PUSH_OFF), "--corrupt", "0.05", "--seed", "3") as rig:
+        result = _realtime(tmp_path, rig)
+    assert result.summary["outcome"] == "cleared"
+    link = result.summary["rig_link"]
+    assert link["corrupt"] > 0
+    # Every packet the rig spoiled in the trial was refused: none was used.
+    assert link["corrupt"] <= rig.stats["corrupted"]
+    assert link["lost"] == 0
+    assert result.summary["duration"] == pytest.approx(simulated.summary["duration"], abs=LINK_LAG)
+
+
+def test_ten_percent_packet_loss_completes_with_the_loss_recorded(tmp_path: Path,
+                                                                 simulated: TrialResult) -> None:
+    with virtual_rig(tmp_path, "--rider", str(PUSH_OFF), "--loss", "0.1", "--seed", "5") as rig:
+        result = _realtime(tmp_path, rig)
+    assert result.summary["outcome"] == "cleared"
+    link = result.summary["rig_link"]
+    # About 3000 packets: the share lies within 5 standard deviations (0.55 %) of 10 %.
+    assert link["loss_share"] == pytest.approx(0.10, abs=0.03)
+    assert link["lost"] <= rig.stats["dropped"]
+    assert open_trial(result.path).summary["rig_link"]["lost"] == link["lost"]  # type: ignore[arg-type]
+    # A lost packet delays the controls by one more link period at most, now and then.
+    assert result.summary["duration"] == pytest.approx(simulated.summary["duration"],
+                                                       abs=LINK_LAG + 2 * LINK_PERIOD)
+
+
+@pytest.mark.usefixtures("simulated")
+def test_a_sensor_stuck_beyond_the_bars_stops_is_a_failsafe(tmp_path: Path) -> None:
+    with virtual_rig(tmp_path, "--rider", str(PUSH_OFF), "--stuck", "handlebar_angle=1.4@2.5") as rig:
+        result = _realtime(tmp_path, rig)
+    assert result.summary["outcome"] == "aborted"
+    assert "beyond the bar's stops" in result.summary["reason"]
+    assert result.summary["duration"] == pytest.approx(2.5, abs=LINK_LAG)
+    assert rig.commands[-1]["flags"] == 1
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port: int = probe.getsockname()[1]
+        return port
+
+
+@pytest.mark.parametrize("address", ["udp://no-such-rig.invalid:9000", "tcp://127.0.0.1:9000",
+                                     "silent"])
+def test_a_rig_that_cannot_be_reached_is_one_line_and_exit_2_before_any_trial(
+        tmp_path: Path, address: str) -> None:
+    if address == "silent":
+        address = f"udp://127.0.0.1:{_free_udp_port()}"  # nothing listens there
+    done = run_cli("run", DEMO_REALTIME, "--realtime", "--rig", address, "--out", tmp_path)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bikesim: error: ")
+    assert address in lines[0] or "not a UDP address" in lines[0]
+    assert not any(tmp_path.iterdir())  # no session, no trial file
+
+
+def test_a_rig_address_that_cannot_be_bound_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        done = run_cli("virtual-rig", "--listen", f"udp://127.0.0.1:{port}", "--rig", DEMO_REALTIME)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        f"bikesim: error: 'udp://127.0.0.1:{port}': cannot bind: Address already in use"]
+
+
+def test_rig_without_realtime_is_refused(tmp_path: Path) -> None:
+    done = run_cli("run", DEMO_REALTIME, "--rig", "udp://127.0.0.1:9", "--out", tmp_path)
+    assert done.returncode == 2
+    assert "add --realtime" in done.stderr
+
+
+def test_a_session_on_the_virtual_rig_resumes_after_a_failsafe_like_a_simulated_one(tmp_path: Path) -> None:
+    out = tmp_path / "runs"
+    with virtual_rig(tmp_path, "--go-after", "2", "--silent-after", "2.5") as rig:
+        failed = run_cli("run", DEMO_REALTIME, "--realtime", "--rig", rig.address, "--out", out)
+    assert failed.returncode == 1
+    assert "aborted by the failsafe" in failed.stderr and "run the same command again" in failed.stderr
+    folder = out / "demo-realtime" / "P01"
+    aborted = sorted(folder.rglob("trial-*.mcap"))
+    assert [open_trial(p).summary["outcome"] for p in aborted] == ["aborted"]
+    with virtual_rig(tmp_path, "--go-after", "2") as rig:
+        again = run_cli("run", DEMO_REALTIME, "--realtime", "--rig", rig.address, "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert "trial 1 link:" in again.stderr and "real time:" in again.stderr
+    # As in simulated mode, the aborted trial's file is kept beside the one run again.
+    assert open_trial(folder / "trial-001.mcap").summary["outcome"] == "cleared"
+    assert open_trial(folder / "trial-001.mcap.failed-1").summary["outcome"] == "aborted"
+    assert not list(folder.rglob("*.partial"))
+    assert math.isfinite(rig.stats["round_trip_p99_us"])
+
+
+@pytest.mark.parametrize(("experiment", "problem"), [
+    ("demo-rig.yaml", "rig.pedal.unit: 'flywheel_drag': a flywheel_drag rig makes the speed itself"),
+    ("demo-motorcycle.yaml",
+     "rider.model: 'motorcycle_critical_gap': a participant's controls drive a bicycle"),
+])
+def test_what_the_link_cannot_drive_is_refused_before_the_rig_is_called(
+        tmp_path: Path, experiment: str, problem: str) -> None:
+    done = run_cli("run", DEMO_REALTIME.parent / experiment, "--realtime", "--rig",
+                   "udp://127.0.0.1:9", "--out", tmp_path)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"bikesim: error: {problem}")
+    assert not any(tmp_path.iterdir())
