@@ -3,6 +3,7 @@ sensor checks of the failsafe, the virtual rig's fault settings, the operator's 
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
@@ -14,7 +15,9 @@ from pydantic import ValidationError
 
 from bikesim.errors import InputError
 from bikesim.hil.component import ScriptedRider, sensor_problem
-from bikesim.hil.operator import designed_gaps, gap_text
+from bikesim.hil.link import LinkStats
+from bikesim.hil.operator import OperatorView, designed_gaps, gap_text
+from bikesim.hil.pacing import Pacer
 from bikesim.hil.protocol import STATUS_EMERGENCY_STOP, SensorPacket
 from bikesim.hil.script import RiderScript, load_script
 from bikesim.hil.virtual_rig import Faults, StuckSensor, VirtualRigStats
@@ -149,3 +152,27 @@ def test_a_participants_bar_angle_steers_a_leaning_bicycle_once_the_foot_is_off(
     # Each logged sample is the bar's angle one tick (1 ms) before: at most 0.02 rad/s · 1 ms.
     assert free["steer"].to_numpy() == pytest.approx(expected, abs=2e-5 + 1e-9)
     assert free["steer"].max() > 0.019
+
+
+def test_the_operator_view_redraws_one_status_line_four_times_a_second() -> None:
+    loaded = load_experiment(DEMO_REALTIME)
+    plan = loaded.trials[0]
+    stream = io.StringIO()
+    view = OperatorView("P01", plan, 1, planned_vehicles(loaded, plan), Pacer(loaded.clock.dt),
+                        LinkStats(accepted=5, corrupt=1), stream)
+    script = load_script(PUSH_OFF)
+    link = loaded.experiment.rig.link  # type: ignore[union-attr]
+    result = run_trial(loaded, plan, "P01", None, observers=(view,),
+                       controls=lambda wiring, dt: ScriptedRider(script, link, dt, wiring))
+    text = stream.getvalue()
+    assert text.endswith("\n") and text.count("\n") == 1  # one line, redrawn in place
+    frames = [frame.rstrip() for frame in text.strip().split("\r") if frame]
+    assert len(frames) == int(result.summary["duration"] / 0.25)
+    first = frames[0].split(" | ")
+    assert first[:4] == ["P01 · trials trial 1 (1/1)", "waiting", "t   0.2 s",
+                         "gap 1.0 s open in near, 0.8 s left"]
+    assert first[5] == "link 5 ok, 1 corrupt, 0 disordered, 0 stale polls"
+    phases = [frame.split(" | ")[1] for frame in frames]
+    assert phases.index("moving") < phases.index("in_lane[0]") < phases.index("in_lane[1]")
+    speeds = [float(frame.split(" | ")[4].removesuffix(" m/s")) for frame in frames]
+    assert speeds[0] == 0.0 and max(speeds) > 2.0
