@@ -71,18 +71,18 @@ below the kernel's own real-time threads (interrupt handlers run at 50 too on a
 PREEMPT_RT kernel, which still share by round robin)."""
 
 
-def raise_priority() -> tuple[str, tuple[int, os.sched_param] | None]:
-    """Put the calling thread under ``SCHED_FIFO`` at :data:`REALTIME_PRIORITY`; what it got
-    (for the record), and the policy to give back to :func:`restore_priority` (None: nothing
+def raise_priority(priority: int = REALTIME_PRIORITY) -> tuple[str, tuple[int, os.sched_param] | None]:
+    """Put the calling thread under ``SCHED_FIFO`` at ``priority``; what it got (for the
+    record), and the policy to give back to :func:`restore_priority` (None: nothing
     changed)."""
     if not hasattr(os, "sched_setscheduler"):
         return "normal (no real-time scheduling on this system)", None
     previous = (os.sched_getscheduler(0), os.sched_getparam(0))
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except OSError as exc:
         return f"normal (SCHED_FIFO refused: {exc.strerror or exc})", None
-    return f"SCHED_FIFO {REALTIME_PRIORITY}", previous
+    return f"SCHED_FIFO {priority}", previous
 
 
 def restore_priority(previous: tuple[int, os.sched_param] | None) -> None:

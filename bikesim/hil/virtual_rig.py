@@ -38,7 +38,7 @@ import orjson
 
 from bikesim.errors import InputError
 from bikesim.hil.link import RigEndpoint
-from bikesim.hil.pacing import raise_priority, restore_priority
+from bikesim.hil.pacing import REALTIME_PRIORITY, raise_priority, restore_priority
 from bikesim.hil.protocol import STATUS_RIDER_PRESENT, CommandPacket, SensorPacket
 from bikesim.hil.script import RiderScript
 from bikesim.rig.settings import LinkSettings
@@ -170,10 +170,10 @@ class VirtualRig:
         stop = stop if stop is not None else threading.Event()
         period = round(1e9 / self.settings.rate_hz)
         delay = round(self.faults.delay * 1e9)
-        # A rig's firmware owns its microcontroller; the virtual one asks for the same
-        # real-time scheduling as the PC's loop, so that the rest of the machine does not
-        # hold up its packets.
-        self.stats.priority, previous = raise_priority()
+        # A rig's firmware owns its microcontroller. The virtual one asks for real-time
+        # scheduling, so that the rest of the machine does not hold up its packets, just
+        # below the PC's loop, so that it never holds up the loop it stands in for hardware to.
+        self.stats.priority, previous = raise_priority(REALTIME_PRIORITY - 10)
         try:
             self._serve(stop, period, delay, duration, ready)
         finally:
