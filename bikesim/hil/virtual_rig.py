@@ -113,8 +113,9 @@ class VirtualRigStats:
     """What the virtual rig did: sensor packets ``sent`` (corrupted ones included),
     ``dropped`` by the loss fault, ``corrupted``, ``withheld`` while silent; ``commands``
     received (``failsafe`` of them with the failsafe flag) and ``corrupt_commands`` refused;
-    ``trials`` begun; the rig loop's ``priority``; and the round trips [ns], sensor packet
-    sent to its answer received."""
+    ``trials`` begun; the rig loop's ``priority``; ``send_late_max_ns``, the latest a sensor
+    packet left after its due time [ns] (the rig's own timing); and the round trips [ns],
+    sensor packet sent to its answer received."""
 
     sent: int = 0
     dropped: int = 0
@@ -125,6 +126,7 @@ class VirtualRigStats:
     corrupt_commands: int = 0
     trials: int = 0
     priority: str = "normal"
+    send_late_max_ns: int = 0
     round_trips_ns: list[int] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
@@ -194,6 +196,7 @@ class VirtualRig:
                 while self._delayed and self._delayed[0][0] <= now:
                     self._send(self._delayed.popleft()[1])
                 if now >= next_send:
+                    self.stats.send_late_max_ns = max(self.stats.send_late_max_ns, now - next_send)
                     self._sense(now, delay)
                     # Due times follow the start, so that the rate does not drift; after a
                     # stall the rig skips what it missed rather than sending a burst.

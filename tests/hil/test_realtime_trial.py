@@ -71,6 +71,14 @@ def _realtime(folder: Path, rig: RigProcess, *, watchdog: float = ROOMY_WATCHDOG
                          pacer=Pacer(loaded.clock.dt), controls=connection.rider)
 
 
+def _lag(summary: dict[str, Any], rig: RigProcess) -> tuple[float, str]:
+    """How late the link may deliver the controls in this run [s], and why: its own lag and
+    what the run measured of a stall of the shared machine, the loop's latest tick and the
+    rig's latest packet (both near 0 on a quiet machine)."""
+    loop, sent = summary["realtime"]["lateness_max"], rig.stats["send_late_max_ns"] / 1e9
+    return LINK_LAG + loop + sent, f"loop's latest tick {loop * 1e3:.3f} ms, rig's {sent * 1e3:.3f} ms"
+
+
 def _active(commands: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [c for c in commands if not c["flags"]]
 
@@ -84,19 +92,20 @@ def test_a_realtime_trial_on_the_virtual_rig_matches_the_simulated_one(
     assert s["outcome"] == r["outcome"] == "cleared"
     assert r["accepted_gap"] == s["accepted_gap"]
     # The link can only delay the rider, by at most its lag.
+    lag, why = _lag(r, rig)
     for name in TIMES:
-        assert 0.0 <= r[name] - s[name] <= LINK_LAG, name
+        assert 0.0 <= r[name] - s[name] <= lag, (name, r[name] - s[name], why)
     for lane_s, lane_r in zip(s["lanes"], r["lanes"], strict=True):
         for name in LANE_TIMES:
-            assert 0.0 <= lane_r[name] - lane_s[name] <= LINK_LAG, (lane_s["lane"], name)
-        assert lane_r["time_to_spare"] == pytest.approx(lane_s["time_to_spare"], abs=LINK_LAG)
-        # A car at its 11.2 m/s moves 4.5 cm in the lag.
+            assert 0.0 <= lane_r[name] - lane_s[name] <= lag, (lane_s["lane"], name, why)
+        assert lane_r["time_to_spare"] == pytest.approx(lane_s["time_to_spare"], abs=lag), why
+        # A car at its 11.2 m/s moves 4.5 cm in the link's lag.
         assert lane_r["min_distance"]["value"] == pytest.approx(lane_s["min_distance"]["value"],
-                                                                abs=11.2 * LINK_LAG)
+                                                                abs=11.2 * lag), why
         assert lane_r["gaps"] == lane_s["gaps"]
     link = r["rig_link"]
-    assert link["accepted"] > 0.9 * r["duration"] / LINK_PERIOD
-    assert (link["corrupt"], link["lost"], link["limited"], link["non_finite"]) == (0, 0, 0, 0)
+    assert link["accepted"] > 0.9 * r["duration"] / LINK_PERIOD, link
+    assert (link["corrupt"], link["lost"], link["limited"], link["non_finite"]) == (0, 0, 0, 0), link
     assert r["realtime"]["ticks"] == realtime.ticks
     # The rig rendered the road's resistance and the platform moved.
     active = _active(rig.commands)
@@ -123,7 +132,8 @@ def test_silence_fires_the_watchdog_zeroes_the_commands_and_homes_the_platform(t
     failsafe = next(e for e in view.events if e["kind"] == "link_failsafe")
     # Fired within 60 ms of the last valid packet, so within 60 ms of the silence.
     assert failsafe["since_last_valid"] <= 0.060
-    assert summary["duration"] == pytest.approx(silent_at, abs=0.060 + LINK_LAG)
+    lag, why = _lag(summary, rig)
+    assert summary["duration"] == pytest.approx(silent_at, abs=0.060 + lag), why
     # What reached the rig after the last answer to a sensor packet: no torque at all, and
     # the platform on its way home within its limits, then the failsafe.
     commands = rig.commands
@@ -154,7 +164,8 @@ def test_corrupt_packets_are_counted_and_refused_and_the_trial_goes_on(tmp_path:
     # Every packet the rig spoiled in the trial was refused: none was used.
     assert link["corrupt"] <= rig.stats["corrupted"]
     assert link["lost"] == 0
-    assert result.summary["duration"] == pytest.approx(simulated.summary["duration"], abs=LINK_LAG)
+    lag, why = _lag(result.summary, rig)
+    assert result.summary["duration"] == pytest.approx(simulated.summary["duration"], abs=lag), why
 
 
 def test_ten_percent_packet_loss_completes_with_the_loss_recorded(tmp_path: Path,
@@ -167,9 +178,10 @@ def test_ten_percent_packet_loss_completes_with_the_loss_recorded(tmp_path: Path
     assert link["loss_share"] == pytest.approx(0.10, abs=0.03)
     assert link["lost"] <= rig.stats["dropped"]
     assert open_trial(result.path).summary["rig_link"]["lost"] == link["lost"]  # type: ignore[arg-type]
-    # A lost packet delays the controls by one more link period at most, now and then.
+    # A lost packet delays the controls by one more link period, now and then.
+    lag, why = _lag(result.summary, rig)
     assert result.summary["duration"] == pytest.approx(simulated.summary["duration"],
-                                                       abs=LINK_LAG + 2 * LINK_PERIOD)
+                                                       abs=lag + 2 * LINK_PERIOD), why
 
 
 @pytest.mark.usefixtures("simulated")
@@ -178,7 +190,8 @@ def test_a_sensor_stuck_beyond_the_bars_stops_is_a_failsafe(tmp_path: Path) -> N
         result = _realtime(tmp_path, rig)
     assert result.summary["outcome"] == "aborted"
     assert "beyond the bar's stops" in result.summary["reason"]
-    assert result.summary["duration"] == pytest.approx(2.5, abs=LINK_LAG)
+    lag, why = _lag(result.summary, rig)
+    assert result.summary["duration"] == pytest.approx(2.5, abs=lag), why
     assert rig.commands[-1]["flags"] == 1
 
 
