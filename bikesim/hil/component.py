@@ -43,6 +43,7 @@ from bikesim.sim.signals import SignalBus
 PEDAL_AND_BRAKES: Final = ("rider.pedal_torque", "rider.front_brake_force", "rider.rear_brake_force")
 STEER_BY_ANGLE: Final = ("rider.steer_angle", "rider.steer_rate", "rider.steer_accel",
                           "rider.lean_torque", "rider.upright_support")
+_SEQUENCES = 1 << 32
 LEVER_TOLERANCE: Final = 0.02
 """How far outside 0..1 a brake lever may read before it is taken as a failed sensor (a
 potentiometer's offset and noise)."""
@@ -154,10 +155,11 @@ def sensor_problem(packet: SensorPacket, settings: LinkSettings) -> str | None:
 
 @dataclass
 class _LinkCounts:
-    """Sequence numbers of the first and newest packet a trial accepted."""
+    """Sequence numbers: ``before``, of the last packet accepted before the trial (None: none
+    ever), and ``newest``, of the newest the trial used."""
 
-    first: int | None = None
-    newest: int = 0
+    before: int | None = None
+    newest: int | None = None
 
 
 class LinkRider(Component):
@@ -191,14 +193,20 @@ class LinkRider(Component):
 
     def start(self, ctx: TrialContext) -> None:
         self.bus = ctx.bus
-        self._counts = _LinkCounts()
         self._previous: SensorPacket | None = None
         self.failsafe_reason = None
         self.failsafe_after_s = None
         _write_controls(self.bus, RiderControls(0.0, 0.0, 0.0, 0.0, 0.0), 0.0, self.settings,
                         self.wiring, 0.0)
+        # What arrived between trials is old news, not this trial's: drain all of it (a poll
+        # reads at most MAX_DRAIN datagrams), so that the trial's first packet is a fresh one.
         now = time.monotonic_ns()
-        self.link.poll(now)  # what arrived between trials is old news, not this trial's
+        for _ in range(64):  # a rig flooding the link cannot hold the trial's start for long
+            if self.link.poll(now) is None:
+                break
+            now = time.monotonic_ns()
+        # Every packet the trial accepts comes after this one, in the trial's counts.
+        self._counts = _LinkCounts(before=self.link.newest_seq)
         self._stats_at_start = asdict(self.link.stats)
         self._valid_at = now
 
@@ -221,10 +229,7 @@ class LinkRider(Component):
         if problem is not None:
             raise self._failsafe(problem, now)
         self._valid_at = now
-        counts = self._counts
-        if counts.first is None:
-            counts.first = packet.seq
-        counts.newest = packet.seq
+        self._counts.newest = packet.seq
         previous = self._previous
         accel = 0.0
         if previous is not None and packet.stamp_ns > previous.stamp_ns:
@@ -236,6 +241,12 @@ class LinkRider(Component):
         _write_controls(self.bus, controls, accel, self.settings, self.wiring,
                         _bike_speed(self.bus, self.wiring))
         self.link.send(self._answer(packet.seq), now)
+
+    @property
+    def _answered(self) -> int:
+        """The sensor packet the trial's last command answered (0 before any)."""
+        newest = self._counts.newest
+        return 0 if newest is None else newest
 
     def _answer(self, sensor_seq: int) -> CommandPacket:
         bus = self.bus
@@ -257,7 +268,7 @@ class LinkRider(Component):
         # Torques off at once, whatever ended the trial; the platform stays where it is until
         # home() brings it back along its limited return.
         held = (tuple(self.bus["platform.actuator_position"]) if self.wiring.platform else ())
-        self.link.send(CommandPacket(platform_setpoints=held, sensor_seq=self._counts.newest),
+        self.link.send(CommandPacket(platform_setpoints=held, sensor_seq=self._answered),
                        time.monotonic_ns())
         if self.failsafe_reason is not None:
             ctx.events.record("link_failsafe", ctx.clock.stamp_ns(end_tick),
@@ -274,23 +285,26 @@ class LinkRider(Component):
                 for k, row in enumerate(positions):
                     pacer.wait(k)
                     self.link.send(CommandPacket(platform_setpoints=tuple(row.tolist()),
-                                                 sensor_seq=self._counts.newest), time.monotonic_ns())
+                                                 sensor_seq=self._answered), time.monotonic_ns())
             finally:
                 pacer.finish()
-        self.link.send(CommandPacket(flags=FLAG_FAILSAFE, sensor_seq=self._counts.newest),
+        self.link.send(CommandPacket(flags=FLAG_FAILSAFE, sensor_seq=self._answered),
                        time.monotonic_ns())
 
     def measures(self) -> dict[str, Any]:
-        """The trial's link counts (:class:`~bikesim.hil.link.LinkStats`, this trial only),
-        and ``lost``: sensor packets never received, from the gaps in their sequence
-        numbers, with ``loss_share`` of those sent."""
+        """The trial's link counts (:class:`~bikesim.hil.link.LinkStats`, this trial only);
+        ``first_seq`` and ``last_seq``, the sequence numbers the rig gave its packets from
+        the first after the last one accepted before the trial to the newest the trial used;
+        and ``lost``: those of them never received, with ``loss_share`` of those sent."""
         now = asdict(self.link.stats)
         counts = {name: now[name] - self._stats_at_start[name] for name in now}
-        first = self._counts.first
-        sent_by_rig = 0 if first is None else (self._counts.newest - first) % (1 << 32) + 1
+        before, newest = self._counts.before, self._counts.newest
+        first = None if newest is None else (0 if before is None else (before + 1) % _SEQUENCES)
+        sent_by_rig = 0 if first is None or newest is None else (newest - first) % _SEQUENCES + 1
         # A corrupt packet was sent and arrived; an out-of-order one arrived, but late.
         lost = max(0, sent_by_rig - counts["accepted"] - counts["out_of_order"] - counts["corrupt"])
-        return {"rig": self.address, "rate_hz": self.settings.rate_hz, **counts, "lost": lost,
+        return {"rig": self.address, "rate_hz": self.settings.rate_hz, **counts,
+                "first_seq": first, "last_seq": newest, "lost": lost,
                 "loss_share": lost / sent_by_rig if sent_by_rig else 0.0,
                 "failsafe": self.failsafe_reason}
 

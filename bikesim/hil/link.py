@@ -264,6 +264,11 @@ class DeviceLink(_UdpEnd):
         finally:
             self.close()
 
+    @property
+    def newest_seq(self) -> int | None:
+        """The sequence number of the newest sensor packet accepted (None before any)."""
+        return self._newest
+
     def poll(self, now_ns: int) -> SensorPacket | None:
         """Read every waiting datagram (at most :data:`MAX_DRAIN`) and return the newest sensor
         packet accepted by this call, None if it accepted none (:class:`LinkStats`)."""

@@ -114,8 +114,9 @@ class VirtualRigStats:
     ``dropped`` by the loss fault, ``corrupted``, ``withheld`` while silent; ``commands``
     received (``failsafe`` of them with the failsafe flag) and ``corrupt_commands`` refused;
     ``trials`` begun; the rig loop's ``priority``; ``send_late_max_ns``, the latest a sensor
-    packet left after its due time [ns] (the rig's own timing); and the round trips [ns],
-    sensor packet sent to its answer received."""
+    packet left after its due time [ns] (the rig's own timing); ``dropped_seqs``, the
+    sequence numbers the loss fault withheld; and the round trips [ns], sensor packet sent
+    to its answer received."""
 
     sent: int = 0
     dropped: int = 0
@@ -127,11 +128,13 @@ class VirtualRigStats:
     trials: int = 0
     priority: str = "normal"
     send_late_max_ns: int = 0
+    dropped_seqs: list[int] = field(default_factory=list)
     round_trips_ns: list[int] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready: the counts and the round trip's p50, p99 and max [µs]."""
-        fields = {k: v for k, v in dataclasses.asdict(self).items() if k != "round_trips_ns"}
+        fields = dataclasses.asdict(self)
+        del fields["round_trips_ns"]
         trips = np.array(self.round_trips_ns, dtype=float) / 1e3
         fields["round_trips"] = int(trips.size)
         for name, q in (("p50", 50), ("p99", 99)):
@@ -268,6 +271,7 @@ class VirtualRig:
         self._seq = (self._seq + 1) % (1 << 32)
         if self._rng.random() < faults.loss:
             self.stats.dropped += 1
+            self.stats.dropped_seqs.append(packet.seq)
             return
         data = packet.encode()
         if faults.corrupt and self._rng.random() < faults.corrupt:

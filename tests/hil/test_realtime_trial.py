@@ -36,6 +36,8 @@ TICK = 1e-3  # s, its timestep
 LINK_LAG = LINK_PERIOD + 2 * TICK
 TIMES = ("start_moving", "start_delay", "duration")
 LANE_TIMES = ("entry", "exit")
+SUMO_STEP = 0.01  # s, the experiment's traffic.step_length
+CLOSING_SPEED = 11.2 + 5.0  # m/s: the cars' speed and more than the bicycle's top speed
 
 
 @cache
@@ -99,9 +101,10 @@ def test_a_realtime_trial_on_the_virtual_rig_matches_the_simulated_one(
         for name in LANE_TIMES:
             assert 0.0 <= lane_r[name] - lane_s[name] <= lag, (lane_s["lane"], name, why)
         assert lane_r["time_to_spare"] == pytest.approx(lane_s["time_to_spare"], abs=lag), why
-        # A car at its 11.2 m/s moves 4.5 cm in the link's lag.
+        # The closest approach is found at SUMO's steps: the closing speed (the car's
+        # 11.2 m/s and the bicycle's) times a step and the lag bounds what a shift moves it.
         assert lane_r["min_distance"]["value"] == pytest.approx(lane_s["min_distance"]["value"],
-                                                                abs=11.2 * lag), why
+                                                                abs=CLOSING_SPEED * (SUMO_STEP + lag)), why
         assert lane_r["gaps"] == lane_s["gaps"]
     link = r["rig_link"]
     assert link["accepted"] > 0.9 * r["duration"] / LINK_PERIOD, link
@@ -115,6 +118,7 @@ def test_a_realtime_trial_on_the_virtual_rig_matches_the_simulated_one(
     # The file is the same file as in simulated mode, with the timing beside it.
     view = open_trial(realtime.path)  # type: ignore[arg-type]
     assert view.summary["outcome"] == "cleared"
+    assert view.table("/bike/state")["speed"].max() < CLOSING_SPEED - 11.2
     _, seen = validate_channels(realtime.path, ["/hil/timing", "/bike/state", "/platform/actuators"])  # type: ignore[arg-type]
     assert min(seen.values()) > 0
 
@@ -174,9 +178,15 @@ def test_ten_percent_packet_loss_completes_with_the_loss_recorded(tmp_path: Path
         result = _realtime(tmp_path, rig)
     assert result.summary["outcome"] == "cleared"
     link = result.summary["rig_link"]
-    # About 3000 packets: the share lies within 5 standard deviations (0.55 %) of 10 %.
-    assert link["loss_share"] == pytest.approx(0.10, abs=0.03)
-    assert link["lost"] <= rig.stats["dropped"]
+    # Every packet the rig withheld in the trial is counted lost. Loopback loses nothing
+    # itself, unless the loop stalled long enough for the socket's buffer to overflow.
+    withheld = [seq for seq in rig.stats["dropped_seqs"] if link["first_seq"] <= seq <= link["last_seq"]]
+    sent = link["last_seq"] - link["first_seq"] + 1
+    stalled = result.summary["realtime"]["lateness_max"] >= 0.1
+    assert link["lost"] >= len(withheld) > 0, link
+    assert stalled or link["lost"] == len(withheld), (link, result.summary["realtime"])
+    assert link["loss_share"] == pytest.approx(link["lost"] / sent)
+    assert 0.05 < len(withheld) / sent < 0.15  # the rig drew about a tenth
     assert open_trial(result.path).summary["rig_link"]["lost"] == link["lost"]  # type: ignore[arg-type]
     # A lost packet delays the controls by one more link period, now and then.
     lag, why = _lag(result.summary, rig)
