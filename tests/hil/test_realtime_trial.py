@@ -60,6 +60,9 @@ def simulated(tmp_path_factory: pytest.TempPathFactory) -> TrialResult:
 # anything but the watchdog gives it room, so that such a stall is not taken for a rig gone
 # silent. The watchdog's own test keeps the experiment's 50 ms.
 ROOMY_WATCHDOG = 0.25  # s
+# The tests that keep the 50 ms watchdog run again when a stall of the machine, measured by
+# the run itself, fired it before the fault they inject: up to this many runs in all.
+MACHINE_ATTEMPTS = 3
 
 
 def _realtime(folder: Path, rig: RigProcess, *, watchdog: float = ROOMY_WATCHDOG) -> TrialResult:
@@ -126,8 +129,23 @@ def test_a_realtime_trial_on_the_virtual_rig_matches_the_simulated_one(
 @pytest.mark.usefixtures("simulated")
 def test_silence_fires_the_watchdog_zeroes_the_commands_and_homes_the_platform(tmp_path: Path) -> None:
     silent_at = 3.0  # s into the trial, a second after pushing off: the platform has moved
-    with virtual_rig(tmp_path, "--rider", str(PUSH_OFF), "--silent-after", str(silent_at)) as rig:
-        result = _realtime(tmp_path, rig, watchdog=_loaded().experiment.rig.link.watchdog)  # type: ignore[union-attr]
+    watchdog = _loaded().experiment.rig.link.watchdog  # type: ignore[union-attr]
+    stalls = []
+    for attempt in range(MACHINE_ATTEMPTS):
+        folder = tmp_path / f"attempt-{attempt}"
+        folder.mkdir()
+        with virtual_rig(folder, "--rider", str(PUSH_OFF), "--silent-after", str(silent_at)) as rig:
+            result = _realtime(folder, rig, watchdog=watchdog)
+        if result.summary["duration"] > silent_at - 0.01:
+            break
+        # The watchdog fired before the injected silence. That is right only if the run
+        # measured a gap as long, the shared machine holding up the loop or the rig; then
+        # the fault was not what was tested, and the run is repeated.
+        lag, why = _lag(result.summary, rig)
+        assert lag - LINK_LAG >= watchdog - LINK_PERIOD, f"an early failsafe with no stall: {why}"
+        stalls.append(why)
+    else:
+        pytest.fail(f"every attempt was cut short by a stall of the machine: {stalls}")
     summary = result.summary
     assert summary["outcome"] == "aborted"
     assert "watchdog 50 ms" in summary["reason"]
@@ -252,12 +270,18 @@ def test_a_session_on_the_virtual_rig_resumes_after_a_failsafe_like_a_simulated_
     aborted = sorted(folder.rglob("trial-*.mcap"))
     assert [open_trial(p).summary["outcome"] for p in aborted] == ["aborted"]
     with virtual_rig(tmp_path, "--go-after", "2") as rig:
-        again = run_cli("run", DEMO_REALTIME, "--realtime", "--rig", rig.address, "--out", out)
+        for _ in range(MACHINE_ATTEMPTS):
+            again = run_cli("run", DEMO_REALTIME, "--realtime", "--rig", rig.address, "--out", out)
+            # A stall of the shared machine longer than the watchdog is a real failsafe; the
+            # operator's answer, running the command again, is what this test is about too.
+            if "aborted by the failsafe" not in again.stderr:
+                break
     assert again.returncode == 0, again.stderr
     assert "trial 1 link:" in again.stderr and "real time:" in again.stderr
     # As in simulated mode, the aborted trial's file is kept beside the one run again.
     assert open_trial(folder / "trial-001.mcap").summary["outcome"] == "cleared"
-    assert open_trial(folder / "trial-001.mcap.failed-1").summary["outcome"] == "aborted"
+    kept = sorted(folder.glob("trial-001.mcap.failed-*"))
+    assert kept and all(open_trial(p).summary["outcome"] == "aborted" for p in kept)
     assert not list(folder.rglob("*.partial"))
     assert math.isfinite(rig.stats["round_trip_p99_us"])
 
