@@ -26,7 +26,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any, Final, Literal
+from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
@@ -60,12 +60,11 @@ class RiderWiring:
     steers: the vehicle is a leaning bicycle steered by the bar's angle
     (:data:`STEER_BY_ANGLE`), held up by the rider's foot below ``upright_below`` [m/s] (no
     one balances a bicycle by steering at walking pace; the synthetic rider's engage
-    speed) and otherwise free, with no lean torque; renders_steer: it publishes ``bike.steer_torque_required``
-    [N·m], which the handlebar renders; platform: a motion platform publishes
-    ``platform.actuator_position`` [m]; resistance: the road resistance [N] at a speed
-    [m/s] (None: the rig renders none); pedal_field: which command field carries it,
-    ``pedal_brake_torque`` or ``pedal_motor_torque`` (as a negative, resisting torque), and
-    newton_metres_per_newton: the lever from the road to the shaft of that field.
+    speed) and otherwise free, with no lean torque; renders_steer: it publishes
+    ``bike.steer_torque_required`` [N·m], which the handlebar renders; platform: a motion
+    platform publishes ``platform.actuator_position`` [m]; resistance: the road resistance
+    [N] at a speed [m/s], which the pedal unit's brake renders (None: the rig renders none),
+    and newton_metres_per_newton: the lever from the road to the brake's shaft.
     """
 
     steers: bool
@@ -73,7 +72,6 @@ class RiderWiring:
     platform: bool
     upright_below: float = 0.0
     resistance: Callable[[float], float] | None = None
-    pedal_field: Literal["pedal_brake_torque", "pedal_motor_torque"] = "pedal_brake_torque"
     newton_metres_per_newton: float = 0.0
 
 
@@ -153,15 +151,6 @@ def sensor_problem(packet: SensorPacket, settings: LinkSettings) -> str | None:
     return None
 
 
-@dataclass
-class _LinkCounts:
-    """Sequence numbers: ``before``, of the last packet accepted before the trial (None: none
-    ever), and ``newest``, of the newest the trial used."""
-
-    before: int | None = None
-    newest: int | None = None
-
-
 class LinkRider(Component):
     """The rig's measured controls on the bus, every ``period_s`` [s] (the master's tick: a
     packet is used at the first tick after it arrives), and a command back for each.
@@ -206,7 +195,8 @@ class LinkRider(Component):
                 break
             now = time.monotonic_ns()
         # Every packet the trial accepts comes after this one, in the trial's counts.
-        self._counts = _LinkCounts(before=self.link.newest_seq)
+        self._seq_before: int | None = self.link.newest_seq
+        self._seq_newest: int | None = None
         self._stats_at_start = asdict(self.link.stats)
         self._valid_at = now
 
@@ -229,7 +219,7 @@ class LinkRider(Component):
         if problem is not None:
             raise self._failsafe(problem, now)
         self._valid_at = now
-        self._counts.newest = packet.seq
+        self._seq_newest = packet.seq
         previous = self._previous
         accel = 0.0
         if previous is not None and packet.stamp_ns > previous.stamp_ns:
@@ -245,21 +235,15 @@ class LinkRider(Component):
     @property
     def _answered(self) -> int:
         """The sensor packet the trial's last command answered (0 before any)."""
-        newest = self._counts.newest
-        return 0 if newest is None else newest
+        return 0 if self._seq_newest is None else self._seq_newest
 
     def _answer(self, sensor_seq: int) -> CommandPacket:
         bus = self.bus
         wiring = self.wiring
-        brake = motor = 0.0
-        if wiring.resistance is not None:
-            torque = wiring.resistance(bus["bike.speed"]) * wiring.newton_metres_per_newton
-            if wiring.pedal_field == "pedal_brake_torque":
-                brake = torque
-            else:
-                motor = -torque
+        brake = (0.0 if wiring.resistance is None
+                 else wiring.resistance(bus["bike.speed"]) * wiring.newton_metres_per_newton)
         return CommandPacket(
-            pedal_motor_torque=motor, pedal_brake_torque=brake,
+            pedal_brake_torque=brake,
             handlebar_torque=bus["bike.steer_torque_required"] if self._renders else 0.0,
             platform_setpoints=tuple(bus["platform.actuator_position"]) if wiring.platform else (),
             sensor_seq=sensor_seq)
@@ -298,7 +282,7 @@ class LinkRider(Component):
         and ``lost``: those of them never received, with ``loss_share`` of those sent."""
         now = asdict(self.link.stats)
         counts = {name: now[name] - self._stats_at_start[name] for name in now}
-        before, newest = self._counts.before, self._counts.newest
+        before, newest = self._seq_before, self._seq_newest
         first = None if newest is None else (0 if before is None else (before + 1) % _SEQUENCES)
         sent_by_rig = 0 if first is None or newest is None else (newest - first) % _SEQUENCES + 1
         # A corrupt packet was sent and arrived; an out-of-order one arrived, but late.

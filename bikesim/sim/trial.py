@@ -178,7 +178,7 @@ def participant_wiring(loaded: LoadedExperiment) -> RiderWiring:
     lever = (params.gear_ratio * params.wheel_radius / params.drivetrain_efficiency
              if isinstance(pedal, MotorGeneratorSettings) else params.wheel_radius)
     return dataclasses.replace(wiring, resistance=LongitudinalModel(params).resistance,
-                               pedal_field="pedal_brake_torque", newton_metres_per_newton=lever)
+                               newton_metres_per_newton=lever)
 
 
 def _controlled(loaded: LoadedExperiment, controls: Controls) -> _Ridden:
