@@ -34,6 +34,21 @@ collision check nor the measures ("subscribe only what is needed, near the
 conflict points").
 """
 
+READ_MARGIN = 5.0
+"""m; a non-yielding vehicle is read from SUMO from this far before its front reaches its
+conflict point until this far after its rear has left it (at least two steps' travel
+either side, so that both crossings are interpolated between positions SUMO reported).
+
+Elsewhere its lane position is the one its design gives at that step: at speed mode 32
+SUMO moves it by exactly its speed times the step from its insertion on (the two agree
+to 1e-10 m over thousands of steps), and every first read checks that they agree
+(:data:`PREDICTION_TOLERANCE`). Where it meets the rider's path, what the arrivals,
+passes and any contact are measured from, it is SUMO's position.
+"""
+
+PREDICTION_TOLERANCE = 1e-6
+"""m; how far SUMO's lane position of a vehicle may be from its design's when first read."""
+
 EPILOGUE_LIMIT_NS = 60_000_000_000
 """After a trial ends, traffic runs on until every vehicle has passed, for at most 60 s."""
 
@@ -112,9 +127,11 @@ def load_stream(simulation: SumoSimulation, crossings: Iterable[LaneCrossing],
 class GapControlledTraffic(Component):
     """SUMO vehicles inserted so that they meet the conflict points at designed times.
 
-    Each step it reads every vehicle through one subscription call, detects
-    arrivals and passes at the conflict points (interpolated inside the SUMO
-    step) and publishes a :class:`TrafficFrame` as ``traffic.frame``.
+    Each step it reads, through one subscription call, every vehicle near its
+    conflict point (every vehicle, when they yield: see :data:`READ_MARGIN`),
+    detects arrivals and passes at the conflict points (interpolated inside the
+    SUMO step) and publishes a :class:`TrafficFrame` of every vehicle as
+    ``traffic.frame``.
 
     With an :class:`Ego`, the rider's bicycle is a SUMO vehicle (class bicycle)
     from the moment its front enters the road until its rear leaves it: before
@@ -141,19 +158,35 @@ class GapControlledTraffic(Component):
         self.crossings = {c.name: c for c in crossings}
         self.plan = {vehicle.vehicle_id: vehicle for vehicle in plan}
         conflict = {c.name: c.conflict_lane_pos for c in crossings}
+        step_s = simulation.step_ns / 1e9
         # What never changes about a vehicle, looked up once per step.
         centreline = {c.name: c.centreline.pose_at for c in crossings}
         self._static = {v.vehicle_id: (v.lane, conflict[v.lane], v.length, v.index, v.arrive,
                                        v.passes, v.vehicle_type, v.width, centreline[v.lane],
-                                       v.speed)
+                                       v.speed, v.depart_pos, v.depart_step, v.speed * step_s)
                         for v in plan}
         # SUMO inserts each vehicle exactly at its planned step (insertion
-        # checks cannot fail at speed mode 32 with minGap 0), so the vehicles to
-        # subscribe to are known without asking SUMO for its departed list.
+        # checks cannot fail at speed mode 32 with minGap 0), so the vehicles in
+        # the network are known without asking SUMO for its departed list.
         self._departures: dict[int, list[str]] = {}
+        self._reads_from: dict[int, list[str]] = {}
+        self._reads_until: dict[int, list[str]] = {}
+        predicts = ego is None or ego.mode == "non_yielding"
         for vehicle in plan:
-            self._departures.setdefault(vehicle.depart_step, []).append(vehicle.vehicle_id)
-        self._previous_pos: dict[str, float] = {}
+            vehicle_id, depart = vehicle.vehicle_id, vehicle.depart_step
+            self._departures.setdefault(depart, []).append(vehicle_id)
+            # Every vehicle is read as it is inserted, which shows that SUMO inserted it
+            # where and when its design says; one that yields, from then on.
+            self._reads_from.setdefault(depart, []).append(vehicle_id)
+            if predicts:
+                first, last = _read_window(vehicle, conflict[vehicle.lane], step_s)
+                if first > depart + 1:
+                    self._reads_until.setdefault(depart, []).append(vehicle_id)
+                    self._reads_from.setdefault(first, []).append(vehicle_id)
+                self._reads_until.setdefault(last, []).append(vehicle_id)
+        self._in_network: list[str] = []  # inserted and not yet dropped, in insertion order
+        self._read: set[str] = set()  # subscribed to now
+        self._previous_pos: dict[str, float] = {}  # the last SUMO reading of each read vehicle
         self._ego_on_road = False
         self.steps_taken = 0
 
@@ -241,8 +274,14 @@ class GapControlledTraffic(Component):
         if stamp != expected_ns:
             raise SumoError(f"SUMO's clock shows its state at {stamp} ns but the master is at "
                             f"{expected_ns} ns")
-        for vehicle_id in self._departures.pop(stamp // step_ns, ()):
+        step = stamp // step_ns
+        in_network = self._in_network
+        in_network.extend(self._departures.pop(step, ()))
+        read = self._read
+        for vehicle_id in self._reads_from.pop(step, ()):
             sim.subscribe(vehicle_id)
+            read.add(vehicle_id)
+        results = sim.subscription_results() if read else {}
         frame = TrafficFrame(stamp)
         rows = frame.vehicles
         previous_stamp = stamp - step_ns
@@ -251,46 +290,65 @@ class GapControlledTraffic(Component):
         static = self._static
         record = self.events.record
         gone: list[str] = []
-        for vehicle_id, values in sim.subscription_results().items():
+        for vehicle_id in in_network:
             (lane, conflict, length, index, arrive, passes, vehicle_type, width,
-             pose_at, depart_speed) = static[vehicle_id]
-            pos = values[_LANE_POS]
-            before = previous_pos.get(vehicle_id)
-            if before is None:
-                if pos < INVALID_POSITION:
-                    raise SumoError(f"SUMO did not insert vehicle {vehicle_id} at its planned "
-                                    f"step; its designed arrival cannot be met")
-                # Inserted at its departure speed: one step earlier it was speed·step back.
-                speed = depart_speed
-                before = pos - speed * step_s
+             pose_at, planned_speed, depart_pos, depart_step, advance) = static[vehicle_id]
+            values = results.get(vehicle_id)
+            if values is None:
+                # Not near its conflict point: where its design puts it (READ_MARGIN).
+                pos = depart_pos + advance * (step - depart_step)
+                speed = planned_speed
             else:
+                pos = values[_LANE_POS]
+                before = previous_pos.get(vehicle_id)
+                if before is None:
+                    self._check_first_reading(vehicle_id, pos, depart_pos + advance * (step - depart_step))
+                    # Until now it moved as designed: one step earlier it was speed·step back.
+                    before = depart_pos + advance * (step - 1 - depart_step)
                 # SUMO's (default, Euler) update moves a vehicle by its new speed
                 # times the step, so the speed is exactly the distance per step.
                 speed = (pos - before) / step_s
-            previous_pos[vehicle_id] = pos
-            if before < conflict <= pos:
-                when = crossing_stamp_ns(previous_stamp, stamp, before, pos, conflict)
-                frame.arrivals.append((lane, vehicle_id, when))
-                record("vehicle_arrive", when, lane=lane, vehicle=vehicle_id, index=index,
-                       designed=arrive)
-            if before - length < conflict <= pos - length:
-                when = crossing_stamp_ns(previous_stamp, stamp, before - length, pos - length,
-                                         conflict)
-                frame.passes.append((lane, vehicle_id, when))
-                record("vehicle_pass", when, lane=lane, vehicle=vehicle_id, index=index,
-                       designed=passes)
+                previous_pos[vehicle_id] = pos
+                if before < conflict <= pos:
+                    when = crossing_stamp_ns(previous_stamp, stamp, before, pos, conflict)
+                    frame.arrivals.append((lane, vehicle_id, when))
+                    record("vehicle_arrive", when, lane=lane, vehicle=vehicle_id, index=index,
+                           designed=arrive)
+                if before - length < conflict <= pos - length:
+                    when = crossing_stamp_ns(previous_stamp, stamp, before - length,
+                                             pos - length, conflict)
+                    frame.passes.append((lane, vehicle_id, when))
+                    record("vehicle_pass", when, lane=lane, vehicle=vehicle_id, index=index,
+                           designed=passes)
             if rear_gone := pos - length - conflict > DOWNSTREAM_VIEW:
                 gone.append(vehicle_id)
             if not publish or rear_gone:
                 continue
             x, y, angle = pose_at(pos)
             rows.append((vehicle_id, vehicle_type, lane, x, y, angle, speed, pos, length, width))
+        for vehicle_id in self._reads_until.pop(step, ()):
+            self._stop_reading(vehicle_id)
         for vehicle_id in gone:
-            sim.unsubscribe(vehicle_id)
-            del previous_pos[vehicle_id]
+            in_network.remove(vehicle_id)
+            self._stop_reading(vehicle_id)
         if publish:
             self.bus["traffic.frame"] = frame
         return frame
+
+    def _check_first_reading(self, vehicle_id: str, pos: float, designed: float) -> None:
+        if pos < INVALID_POSITION:
+            raise SumoError(f"SUMO did not insert vehicle {vehicle_id} at its planned step; its "
+                            f"designed arrival cannot be met")
+        if abs(pos - designed) > PREDICTION_TOLERANCE:
+            raise SumoError(f"SUMO has vehicle {vehicle_id} at lane position {pos!r} m where its "
+                            f"design puts it at {designed!r} m: it was inserted late or did not "
+                            f"keep its planned speed, and its designed arrival cannot be met")
+
+    def _stop_reading(self, vehicle_id: str) -> None:
+        if vehicle_id in self._read:
+            self.simulation.unsubscribe(vehicle_id)
+            self._read.discard(vehicle_id)
+            del self._previous_pos[vehicle_id]
 
     def finish(self, ctx: TrialContext, end_tick: int) -> None:
         """Run traffic on until every planned vehicle has passed its conflict point.
@@ -308,16 +366,31 @@ class GapControlledTraffic(Component):
         end_ns = ctx.clock.stamp_ns(end_tick)
         passed = {event.data["vehicle"] for event in self.events.of_kind("vehicle_pass")}
         waiting = set(self.plan) - passed
-        last_frame: TrafficFrame = self.bus["traffic.frame"]
         # Nobody reads the bus after the trial and only arrivals and passes still
-        # count, so vehicles that have passed are no longer read from SUMO.
-        for row in last_frame.vehicles:
-            if row[0] in passed:
-                self.simulation.unsubscribe(row[0])
-        stamp = last_frame.stamp_ns
+        # count, so vehicles that have passed are no longer followed.
+        self._forget(passed)
+        stamp = self.bus["traffic.frame"].stamp_ns
         while waiting and stamp < end_ns + EPILOGUE_LIMIT_NS:
             frame = self._advance(expected_ns=stamp + self.simulation.step_ns, publish=False)
             stamp = frame.stamp_ns
-            for _lane, vehicle, _when in frame.passes:
-                waiting.discard(vehicle)
-                self.simulation.unsubscribe(vehicle)
+            passed_now = {vehicle for _lane, vehicle, _when in frame.passes}
+            waiting -= passed_now
+            self._forget(passed_now)
+
+    def _forget(self, vehicles: set[str]) -> None:
+        """Stop reading and following ``vehicles``."""
+        for vehicle_id in vehicles:
+            self._stop_reading(vehicle_id)
+        self._in_network = [v for v in self._in_network if v not in vehicles]
+
+
+def _read_window(vehicle: PlannedVehicle, conflict: float, step_s: float) -> tuple[int, int]:
+    """The first and the last SUMO step at which a non-yielding ``vehicle`` is read: from
+    :data:`READ_MARGIN` (or two steps' travel, if more) before its front reaches
+    ``conflict`` [m along its lane] until as far past the step its rear leaves it."""
+    advance = vehicle.speed * step_s  # m per step
+    margin = max(READ_MARGIN, 2.0 * advance)
+    first = vehicle.depart_step + math.floor((conflict - margin - vehicle.depart_pos) / advance)
+    last = vehicle.depart_step + math.ceil(
+        (conflict + vehicle.length + margin - vehicle.depart_pos) / advance)
+    return first, last

@@ -140,7 +140,7 @@ class SumoWitness(Component):
             assert (x, y) == pytest.approx((sx, sy), abs=1e-9)
             assert angle == pytest.approx(libsumo.vehicle.getAngle(vehicle_id), abs=1e-9)
             assert speed == pytest.approx(libsumo.vehicle.getSpeed(vehicle_id), abs=1e-9)
-            assert pos == libsumo.vehicle.getLanePosition(vehicle_id)
+            assert pos == pytest.approx(libsumo.vehicle.getLanePosition(vehicle_id), abs=1e-9)
             self.checked += 1
 
 
@@ -178,3 +178,34 @@ def test_a_second_sumo_in_the_same_process_is_refused_with_a_clear_error(street:
     # After the first closes, a new one may start.
     with SumoSimulation(street.net_file, STEP_NS, seed=3) as simulation:
         assert simulation.step() == 0
+
+
+class SlowsDown(Component):
+    """Halves one vehicle's speed in SUMO at 1 s, as if SUMO had not kept its design."""
+
+    role = "rider"
+    name = "slows_down"
+
+    def __init__(self, vehicle_id: str) -> None:
+        super().__init__(STEP_NS / 1e9)
+        self.vehicle_id = vehicle_id
+
+    def step(self, tick: int) -> None:
+        if (tick + 1) * 1_000_000 == 1_000_000_000:
+            libsumo.vehicle.setSpeed(self.vehicle_id, 0.5 * libsumo.vehicle.getSpeed(self.vehicle_id))
+
+
+def test_a_vehicle_that_leaves_its_design_between_readings_stops_the_trial(street: Scenario) -> None:
+    """Away from its conflict point a non-yielding vehicle's position is its design's; SUMO's,
+    read as the vehicle comes near, must agree, or the trial ends with the vehicle named."""
+    design = StreamDesign("near", 6.0, (), 11.2, "car", 5.0, 1.8)
+    vehicles = plan_stream(design, street.crossing("near").conflict_lane_pos, STEP_NS)
+    events = EventLog()
+    ctx = TrialContext(Clock(), SignalBus(), EventQueue(), events, PhaseMachine(events, 2),
+                       np.random.default_rng(0))
+    with SumoSimulation(street.net_file, STEP_NS, seed=1) as simulation:
+        traffic = GapControlledTraffic(simulation, street.crossings, vehicles)
+        error = Master(ctx, [traffic, SlowsDown("near.000")]).run(max_ticks=10_000).error
+    assert error is not None
+    assert "near.000" in str(error) and "did not keep its planned speed" in str(error)
+    assert not events.of_kind("vehicle_arrive")
