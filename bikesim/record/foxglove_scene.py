@@ -29,6 +29,8 @@ from dataclasses import dataclass
 from functools import cache
 from typing import Any, Final
 
+import orjson
+
 from bikesim.record.channels import ChannelSpec
 from bikesim.record.foxglove_jsonschema import load_shipped
 from bikesim.traffic.geometry import LaneCrossing
@@ -375,6 +377,70 @@ def vehicle_scene(stamp_ns: int, rows: Iterable[Sequence[Any]], lifetime_s: floa
             "texts": _EMPTY, "models": _EMPTY,
         })
     return {"deletions": _EMPTY, "entities": entities}
+
+
+class VehicleSceneEncoder:
+    """:func:`vehicle_scene` encoded straight to JSON bytes, for the logging loop.
+
+    A vehicle's entity differs from one message to the next only in its position (and
+    the message's stamp), so each vehicle's constant JSON is built once, by orjson from
+    :func:`vehicle_scene`'s own entity, and per message orjson writes only the
+    coordinates, all in one call. The bytes decode to exactly :func:`vehicle_scene`'s
+    message. One encoder serves one trial, in which an id names one vehicle.
+    """
+
+    __slots__ = ("_lifetime_s", "_vehicles")
+
+    def __init__(self, lifetime_s: float) -> None:
+        vehicle_scene(0, (), lifetime_s)  # the same check of the lifetime
+        self._lifetime_s = lifetime_s
+        # (id, SUMO angle) -> (JSON up to the cube's x, the cube centre's offsets from
+        # the front bumper [m])
+        self._vehicles: dict[tuple[str, float], tuple[bytes, float, float]] = {}
+
+    def encode(self, stamp_ns: int, rows: Iterable[Sequence[Any]]) -> bytes:
+        """The traffic at ``stamp_ns`` [ns]: ``rows`` as :func:`vehicle_scene` takes them."""
+        vehicles = self._vehicles
+        heads = []
+        coordinates: list[float] = []
+        for row in rows:
+            vehicle_id, x, y, angle = row[0], row[3], row[4], row[5]
+            template = vehicles.get((vehicle_id, angle))
+            if template is None:
+                template = vehicles[vehicle_id, angle] = self._template(row)
+            head, back_x, back_y = template
+            heads.append(head)
+            coordinates += (x - back_x, y - back_y)
+        if not heads:
+            return _NO_VEHICLES
+        stamp_and_lifetime = orjson.dumps({"timestamp": time_of(stamp_ns),
+                                           "lifetime": duration_of(self._lifetime_s)})
+        ending = b"}}}]," + stamp_and_lifetime[1:] + b","  # closes the cube, then the entity
+        numbers = iter(orjson.dumps(coordinates)[1:-1].split(b","))
+        parts = [b'{"deletions":[],"entities":[']
+        for head, x_json, y_json in zip(heads, numbers, numbers, strict=False):
+            parts += (head, x_json, b',"y":', y_json, ending)
+        parts[-1] = ending[:-1] + b"]}"
+        return b"".join(parts)
+
+    def _template(self, row: Sequence[Any]) -> tuple[bytes, float, float]:
+        entity = vehicle_scene(0, [row], self._lifetime_s)["entities"][0]
+        cube = entity["cubes"][0]
+        # The entity without its stamp, lifetime and cube position, which each message
+        # supplies; the cube list comes last, so that the position closes it.
+        constant = {key: value for key, value in entity.items()
+                    if key not in ("timestamp", "lifetime", "cubes")}
+        cube_head = orjson.dumps({"size": cube["size"], "color": cube["color"],
+                                  "pose": {"orientation": cube["pose"]["orientation"]}})
+        height = orjson.dumps(cube["pose"]["position"]["z"])
+        head = (orjson.dumps(constant)[:-1] + b',"cubes":[' + cube_head[:-2]
+                + b',"position":{"z":' + height + b',"x":')
+        cos_h, sin_h, _qz, _qw = _heading_of(row[5])
+        half_length = 0.5 * row[8]
+        return head, half_length * cos_h, half_length * sin_h
+
+
+_NO_VEHICLES: Final = orjson.dumps({"deletions": [], "entities": []})
 
 
 # --- the bicycle ---------------------------------------------------------------------------

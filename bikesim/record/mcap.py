@@ -103,7 +103,6 @@ class TrialWriter:
         self._channels: list[Any] = []
         self._fsync: _BackgroundFsync | None = None
         self.finished = False
-        self.message_count = 0
 
     def __enter__(self) -> TrialWriter:
         self.final_path.parent.mkdir(parents=True, exist_ok=True)
@@ -122,7 +121,8 @@ class TrialWriter:
             self.finish(complete=exc is None)
 
     def add_channel(self, spec: ChannelSpec) -> Any:
-        """A channel handle for :meth:`write`: the channel's log function."""
+        """A channel handle for :meth:`write`: the channel's log function, which a loop that
+        encodes its own messages calls as ``handle(json_bytes, stamp_ns)``."""
         schema = foxglove.Schema(name=spec.schema_name, encoding="jsonschema",
                                  data=orjson.dumps(spec.schema))
         channel = foxglove.Channel(spec.topic, schema=schema, message_encoding="json",
@@ -135,16 +135,11 @@ class TrialWriter:
 
     def write(self, channel: Any, stamp_ns: int, message: Any) -> None:
         channel(orjson.dumps(message), stamp_ns)
-        self.message_count += 1
 
     @staticmethod
-    def encode(message: Any) -> bytes:
-        """A message as the JSON bytes :meth:`write_encoded` takes."""
-        return orjson.dumps(message)
-
-    def write_encoded(self, channel: Any, stamp_ns: int, data: bytes) -> None:
+    def write_encoded(channel: Any, stamp_ns: int, data: bytes) -> None:
+        """Write a message already encoded as JSON bytes."""
         channel(data, stamp_ns)
-        self.message_count += 1
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
         self._writer.write_metadata(name, values)

@@ -7,6 +7,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import orjson
+
 from bikesim.record import channels, foxglove_scene
 from bikesim.record.mcap import TrialWriter
 from bikesim.sim.clock import NS_PER_S
@@ -127,7 +129,8 @@ class TrialRecorder(Component):
             if scene.platform:
                 writer.write(static, 0, foxglove_scene.platform_scene())
             # A vehicle SUMO no longer reports vanishes from the replay within a scene update.
-            self._vehicle_lifetime = 2.5 * self.period_s * scene.samples_per_scene
+            self._vehicle_scene = foxglove_scene.VehicleSceneEncoder(
+                2.5 * self.period_s * scene.samples_per_scene)
             self._samples_to_scene = 0
             self._samples_per_scene = scene.samples_per_scene
             self._leans = "lean" in self.bike_fields
@@ -157,20 +160,22 @@ class TrialRecorder(Component):
         self._drain_events()
 
     def _sample(self, stamp: int) -> None:
+        # The channel handles are called directly: a method call per message would cost
+        # about as much as the encoding.
         bus = self.bus
-        writer = self.writer
         for sampled in self._sampled:
             values = sampled.values_of(bus)
             if values != sampled.values:
                 sampled.values = values
-                sampled.encoded = writer.encode(dict(zip(sampled.fields, values, strict=True)))
-            writer.write_encoded(sampled.channel, stamp, sampled.encoded)
+                sampled.encoded = orjson.dumps(dict(zip(sampled.fields, values, strict=False)))
+            sampled.channel(sampled.encoded, stamp)
         frame: TrafficFrame = bus["traffic.frame"]
         if self.scene is not None:
             self._sample_scene(stamp, frame)
         # One JSON array per vehicle (fields named once, in the schema) is several
         # times cheaper to encode than one object per vehicle, and is a table row.
-        writer.write(self.traffic_channel, stamp, {"t": frame.stamp_ns / 1e9, "vehicles": frame.vehicles})
+        self.traffic_channel(orjson.dumps({"t": frame.stamp_ns / 1e9, "vehicles": frame.vehicles}),
+                             stamp)
         self._last_sample_ns = stamp
 
     def _sample_scene(self, stamp: int, frame: TrafficFrame) -> None:
@@ -179,7 +184,6 @@ class TrialRecorder(Component):
             self._samples_to_scene -= 1
             return
         self._samples_to_scene = self._samples_per_scene - 1
-        writer = self.writer
         pose = self._pose_of(self.bus)
         if pose != self._pose:
             # At rest the transform repeats but for its stamp; Foxglove keeps the last one.
@@ -189,9 +193,8 @@ class TrialRecorder(Component):
                 stamp, x, y, heading, pose[3] if self._leans else 0.0, self._bike_length)
             if self._draws_platform:
                 transforms["transforms"].append(foxglove_scene.platform_transform(stamp, pose[-1]))
-            writer.write(self.tf_channel, stamp, transforms)
-        writer.write(self.scene_channel, stamp, foxglove_scene.vehicle_scene(
-            frame.stamp_ns, frame.vehicles, self._vehicle_lifetime))
+            self.tf_channel(orjson.dumps(transforms), stamp)
+        self.scene_channel(self._vehicle_scene.encode(frame.stamp_ns, frame.vehicles), stamp)
 
     def _drain_events(self) -> bool:
         """Write the new events; True if a phase changed among them."""

@@ -102,27 +102,22 @@ def test_every_phase_change_is_checkpointed_at_the_next_log_sample(
     (within one logging period, 10 ms), as well as once per simulated second."""
     from bikesim.protocol.load import load_experiment
     from bikesim.record.mcap import TrialWriter
+    from bikesim.record.recorder import TrialRecorder
     from bikesim.sim.trial import run_trial
 
     written: list[int] = []
     checkpoints: list[int] = []
-    write, write_encoded, checkpoint = (TrialWriter.write, TrialWriter.write_encoded,
-                                        TrialWriter.checkpoint)
+    sample, checkpoint = TrialRecorder._sample, TrialWriter.checkpoint
 
-    def spy_write(self: TrialWriter, channel: object, stamp_ns: int, message: object) -> None:
+    def spy_sample(self: TrialRecorder, stamp_ns: int) -> None:
         written.append(stamp_ns)
-        write(self, channel, stamp_ns, message)
-
-    def spy_write_encoded(self: TrialWriter, channel: object, stamp_ns: int, data: bytes) -> None:
-        written.append(stamp_ns)
-        write_encoded(self, channel, stamp_ns, data)
+        sample(self, stamp_ns)
 
     def spy_checkpoint(self: TrialWriter) -> None:
         checkpoints.append(max(written, default=0))
         checkpoint(self)
 
-    monkeypatch.setattr(TrialWriter, "write", spy_write)
-    monkeypatch.setattr(TrialWriter, "write_encoded", spy_write_encoded)
+    monkeypatch.setattr(TrialRecorder, "_sample", spy_sample)
     monkeypatch.setattr(TrialWriter, "checkpoint", spy_checkpoint)
     loaded = load_experiment(ROOT / "experiments" / "demo.yaml")
     result = run_trial(loaded, loaded.trials[0], "P01", tmp_path / "trial-001.mcap")

@@ -12,6 +12,8 @@ import jsonschema
 import libsumo
 import orjson
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from bikesim.record import foxglove_jsonschema as fj
@@ -210,6 +212,26 @@ def test_stamps_and_lifetimes_are_whole_nanoseconds() -> None:
     assert transform["timestamp"] == {"sec": 3, "nsec": 7}
     with pytest.raises(ValueError, match="positive"):
         fs.vehicle_scene(0, [], 0.0)
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(moves=st.lists(st.lists(st.tuples(finite, finite, st.sampled_from([0.0, 90.0, 237.5, 359.9])),
+                               min_size=0, max_size=4), min_size=1, max_size=4),
+       stamp_ns=st.integers(0, 10**12))
+def test_the_fast_scene_encoding_decodes_to_exactly_the_scene_message(
+        moves: list[list[tuple[float, float, float]]], stamp_ns: int) -> None:
+    """Message after message, with vehicles coming, going and turning, the encoder's bytes
+    read back as :func:`vehicle_scene`'s message, float for float."""
+    encoder = fs.VehicleSceneEncoder(0.025)
+    kinds = vehicle_rows()
+    for step, positions in enumerate(moves):
+        rows = [(kind[0], kind[1], kind[2], x, y, angle, *kind[6:])
+                for kind, (x, y, angle) in zip(kinds, positions, strict=False)]
+        expected = orjson.loads(orjson.dumps(fs.vehicle_scene(stamp_ns + step, rows, 0.025)))
+        assert orjson.loads(encoder.encode(stamp_ns + step, rows)) == expected
 
 
 # --- geometry ------------------------------------------------------------------------------
