@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from bikesim.errors import SumoError
 from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.events import EventLog, crossing_stamp_ns
-from bikesim.traffic.geometry import LaneCrossing
+from bikesim.traffic.geometry import LaneCentreline, LaneCrossing
 from bikesim.traffic.streams import VEHICLE_TYPES, PlannedVehicle
 from bikesim.traffic.sumo import (
     EGO_ID,
@@ -75,6 +75,26 @@ class TrafficFrame:
     vehicles: list[VehicleRow] = field(default_factory=list)
     arrivals: list[tuple[str, str, int]] = field(default_factory=list)
     passes: list[tuple[str, str, int]] = field(default_factory=list)
+
+
+class _StaticVehicle(NamedTuple):
+    """What never changes about a planned vehicle while it drives (SI units)."""
+
+    vehicle_id: str
+    lane: str
+    conflict: float  # m along its lane
+    length: float
+    stream_index: int  # the vehicle's place in its lane's stream
+    arrive: float  # s, designed
+    passes: float  # s, designed
+    vehicle_type: str
+    width: float
+    speed: float  # m/s, designed
+    depart_pos: float  # m along its lane
+    depart_step: int
+    advance: float  # m per SUMO step at its speed
+    drop_pos: float  # m; beyond this lane position its rear is DOWNSTREAM_VIEW past the conflict
+    centreline: LaneCentreline
 
 
 def vehicle_type_id(vehicle_type: str, length: float, width: float) -> str:
@@ -159,22 +179,22 @@ class GapControlledTraffic(Component):
         self.plan = {vehicle.vehicle_id: vehicle for vehicle in plan}
         conflict = {c.name: c.conflict_lane_pos for c in crossings}
         step_s = simulation.step_ns / 1e9
-        # What never changes about a vehicle, looked up once per step.
-        centreline = {c.name: c.centreline.pose_at for c in crossings}
-        self._static = {v.vehicle_id: (v.lane, conflict[v.lane], v.length, v.index, v.arrive,
-                                       v.passes, v.vehicle_type, v.width, centreline[v.lane],
-                                       v.speed, v.depart_pos, v.depart_step, v.speed * step_s)
-                        for v in plan}
+        # What never changes about a vehicle, in the order the step loop unpacks it.
+        static = {v.vehicle_id: _StaticVehicle(
+            v.vehicle_id, v.lane, conflict[v.lane], v.length, v.index, v.arrive, v.passes,
+            v.vehicle_type, v.width, v.speed, v.depart_pos, v.depart_step, v.speed * step_s,
+            conflict[v.lane] + v.length + DOWNSTREAM_VIEW, self.crossings[v.lane].centreline)
+            for v in plan}
         # SUMO inserts each vehicle exactly at its planned step (insertion
         # checks cannot fail at speed mode 32 with minGap 0), so the vehicles in
         # the network are known without asking SUMO for its departed list.
-        self._departures: dict[int, list[str]] = {}
+        self._departures: dict[int, list[_StaticVehicle]] = {}
         self._reads_from: dict[int, list[str]] = {}
         self._reads_until: dict[int, list[str]] = {}
         predicts = ego is None or ego.mode == "non_yielding"
         for vehicle in plan:
             vehicle_id, depart = vehicle.vehicle_id, vehicle.depart_step
-            self._departures.setdefault(depart, []).append(vehicle_id)
+            self._departures.setdefault(depart, []).append(static[vehicle_id])
             # Every vehicle is read as it is inserted, which shows that SUMO inserted it
             # where and when its design says; one that yields, from then on.
             self._reads_from.setdefault(depart, []).append(vehicle_id)
@@ -184,7 +204,7 @@ class GapControlledTraffic(Component):
                     self._reads_until.setdefault(depart, []).append(vehicle_id)
                     self._reads_from.setdefault(first, []).append(vehicle_id)
                 self._reads_until.setdefault(last, []).append(vehicle_id)
-        self._in_network: list[str] = []  # inserted and not yet dropped, in insertion order
+        self._in_network: list[_StaticVehicle] = []  # inserted, not yet dropped, in that order
         self._read: set[str] = set()  # subscribed to now
         self._previous_pos: dict[str, float] = {}  # the last SUMO reading of each read vehicle
         self._ego_on_road = False
@@ -287,13 +307,12 @@ class GapControlledTraffic(Component):
         previous_stamp = stamp - step_ns
         step_s = step_ns / 1e9
         previous_pos = self._previous_pos
-        static = self._static
         record = self.events.record
-        gone: list[str] = []
-        for vehicle_id in in_network:
-            (lane, conflict, length, index, arrive, passes, vehicle_type, width,
-             pose_at, planned_speed, depart_pos, depart_step, advance) = static[vehicle_id]
-            values = results.get(vehicle_id)
+        gone: list[_StaticVehicle] = []
+        for vehicle in in_network:
+            (vehicle_id, lane, conflict, length, index, arrive, passes, vehicle_type, width,
+             planned_speed, depart_pos, depart_step, advance, drop_pos, centreline) = vehicle
+            values = results.get(vehicle_id) if results else None
             if values is None:
                 # Not near its conflict point: where its design puts it (READ_MARGIN).
                 pos = depart_pos + advance * (step - depart_step)
@@ -320,17 +339,23 @@ class GapControlledTraffic(Component):
                     frame.passes.append((lane, vehicle_id, when))
                     record("vehicle_pass", when, lane=lane, vehicle=vehicle_id, index=index,
                            designed=passes)
-            if rear_gone := pos - length - conflict > DOWNSTREAM_VIEW:
-                gone.append(vehicle_id)
-            if not publish or rear_gone:
+            if pos > drop_pos:
+                gone.append(vehicle)
                 continue
-            x, y, angle = pose_at(pos)
+            if not publish:
+                continue
+            line = centreline.straight
+            if line is None:
+                x, y, angle = centreline.pose_at(pos)
+            else:
+                x0, y0, dx, dy, angle = line
+                x, y = x0 + dx * pos, y0 + dy * pos
             rows.append((vehicle_id, vehicle_type, lane, x, y, angle, speed, pos, length, width))
         for vehicle_id in self._reads_until.pop(step, ()):
             self._stop_reading(vehicle_id)
-        for vehicle_id in gone:
-            in_network.remove(vehicle_id)
-            self._stop_reading(vehicle_id)
+        for vehicle in gone:
+            in_network.remove(vehicle)
+            self._stop_reading(vehicle.vehicle_id)
         if publish:
             self.bus["traffic.frame"] = frame
         return frame
@@ -381,7 +406,7 @@ class GapControlledTraffic(Component):
         """Stop reading and following ``vehicles``."""
         for vehicle_id in vehicles:
             self._stop_reading(vehicle_id)
-        self._in_network = [v for v in self._in_network if v not in vehicles]
+        self._in_network = [v for v in self._in_network if v.vehicle_id not in vehicles]
 
 
 def _read_window(vehicle: PlannedVehicle, conflict: float, step_s: float) -> tuple[int, int]:

@@ -36,7 +36,7 @@ class LaneCentreline:
     position and angle follow from the lane position alone.
     """
 
-    __slots__ = ("_cumulative", "_factor", "_points", "_segments", "pose_at")
+    __slots__ = ("_cumulative", "_factor", "_points", "_segments", "pose_at", "straight")
 
     def __init__(self, points: Sequence[tuple[float, float]], lane_length: float) -> None:
         self._points = tuple(points)
@@ -56,6 +56,13 @@ class LaneCentreline:
         self._factor = cumulative[-1] / lane_length if lane_length > 0 else 1.0
         self.pose_at = self._pose_on_straight if len(segments) == 1 else self._pose_on_polyline
         """(x [m], y [m], SUMO angle [deg]) of a vehicle front at lane position ``pos``."""
+        self.straight: tuple[float, float, float, float, float] | None = None
+        """For a one-segment lane, (x0, y0, dx, dy, angle): the front at lane position ``pos``
+        is at (x0 + dx·pos, y0 + dy·pos) [m], SUMO angle ``angle`` [deg], exactly as
+        :attr:`pose_at` computes it; None for a bent lane."""
+        if len(segments) == 1:
+            ax, ay, ux, uy, angle = segments[0]
+            self.straight = (ax, ay, self._factor * ux, self._factor * uy, angle)
 
     @property
     def points(self) -> tuple[tuple[float, float], ...]:
@@ -67,9 +74,8 @@ class LaneCentreline:
         return along_shape / self._factor
 
     def _pose_on_straight(self, pos: float) -> tuple[float, float, float]:
-        ax, ay, ux, uy, angle = self._segments[0]
-        offset = pos * self._factor
-        return ax + offset * ux, ay + offset * uy, angle
+        ax, ay, dx, dy, angle = self.straight  # type: ignore[misc]
+        return ax + dx * pos, ay + dy * pos, angle
 
     def _pose_on_polyline(self, pos: float) -> tuple[float, float, float]:
         offset = pos * self._factor
