@@ -111,7 +111,8 @@ class PlatformComponent(Component):
                                    acceleration=bool(onset.flags & 4))
             if report.forward_kinematics_failed:
                 self.events.record("platform_fk_failed", stamp)
-        self._publish()
+        if not self.platform.sample.repeated:
+            self._publish()
 
     def _publish(self) -> None:
         sample = self.platform.sample

@@ -193,22 +193,6 @@ P_HOME_VELOCITY = P_MAX_ACCELERATION + MAX_ACTUATORS
 P_GEOMETRY = P_HOME_VELOCITY + MAX_ACTUATORS
 PARAMS = P_GEOMETRY + max(STEWART_PARAMS, ARIOUI_PARAMS)
 
-S_WASHOUT = 0
-S_HEAD = S_WASHOUT + WASHOUT_STATE
-S_Q = S_HEAD + HEAD_STATE
-S_V = S_Q + MAX_ACTUATORS
-S_COMMAND = S_V + MAX_ACTUATORS
-S_PREVIOUS_COMMAND = S_COMMAND + MAX_ACTUATORS
-S_POSE = S_PREVIOUS_COMMAND + MAX_ACTUATORS
-S_HISTORY = S_POSE + 6          # head position (3) and angles (3) at k, k−1, k−2
-S_VEHICLE = S_HISTORY + 18      # the vehicle's force and rate of the last period
-S_FIDELITY = S_VEHICLE + 6
-S_WORK = S_FIDELITY + FIDELITY_STATE
-WORK = 64
-STATE = S_WORK + WORK
-W_INPUT = 48                    # where the work area keeps this period's vehicle input
-W_ZEROS = 56                    # six zeros: the command of the return to home
-
 O_COMMAND_POSE = 0
 O_POSE = 6
 O_TILT = 12
@@ -222,12 +206,30 @@ O_ACCELERATION = O_VELOCITY + MAX_ACTUATORS
 O_COMMAND = O_ACCELERATION + MAX_ACTUATORS
 OUT = O_COMMAND + MAX_ACTUATORS
 
+S_WASHOUT = 0
+S_HEAD = S_WASHOUT + WASHOUT_STATE
+S_Q = S_HEAD + HEAD_STATE
+S_V = S_Q + MAX_ACTUATORS
+S_COMMAND = S_V + MAX_ACTUATORS
+S_PREVIOUS_COMMAND = S_COMMAND + MAX_ACTUATORS
+S_POSE = S_PREVIOUS_COMMAND + MAX_ACTUATORS
+S_HISTORY = S_POSE + 6          # head position (3) and angles (3) at k, k−1, k−2
+S_VEHICLE = S_HISTORY + 18      # the vehicle's force and rate of the last period
+S_FIDELITY = S_VEHICLE + 6
+S_LAST_OUT = S_FIDELITY + FIDELITY_STATE  # the outputs of the period before, to tell a repeat
+S_WORK = S_LAST_OUT + OUT
+WORK = 64
+STATE = S_WORK + WORK
+W_INPUT = 48                    # where the work area keeps this period's vehicle input
+W_ZEROS = 56                    # six zeros: the command of the return to home
+
 ST_FLAGS = 0
 ST_PREVIOUS_FLAGS = ST_FLAGS + MAX_ACTUATORS
 ST_CLAMPED = ST_PREVIOUS_FLAGS + MAX_ACTUATORS
 ST_ONSETS = ST_CLAMPED + 1
 ST_FK_ITERATIONS = ST_ONSETS + 1
-STATUS = ST_FK_ITERATIONS + 1
+ST_REPEATED = ST_FK_ITERATIONS + 1  # 1 when a period's outputs and flags equal the last one's
+STATUS = ST_REPEATED + 1
 
 FK_NOT_NEEDED = 0
 """``status[ST_FK_ITERATIONS]`` when every actuator tracked its command."""
@@ -431,6 +433,15 @@ def platform_step(p: FloatArray, s: FloatArray, out: FloatArray, status: IntArra
     s[fs + F_STEPS] += 1.0
     if clamped > 0:
         s[fs + F_LIMITED_STEPS] += 1.0
+    repeated = 1
+    for k in range(OUT):
+        if out[k] != s[S_LAST_OUT + k]:
+            repeated = 0
+        s[S_LAST_OUT + k] = out[k]
+    for i in range(n):
+        if status[ST_FLAGS + i] != status[ST_PREVIOUS_FLAGS + i]:
+            repeated = 0
+    status[ST_REPEATED] = repeated
     return report
 
 
@@ -528,6 +539,12 @@ class CueSample:
     def clamped(self) -> int:
         """How many actuators a limit bound this period."""
         return int(self._status[ST_CLAMPED])
+
+    @property
+    def repeated(self) -> bool:
+        """Whether this period's results and flags equal the period before's (a platform
+        settled under a vehicle at rest), so that nothing needs publishing again."""
+        return bool(self._status[ST_REPEATED])
 
 
 class MotionPlatform:

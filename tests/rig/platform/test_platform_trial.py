@@ -4,6 +4,7 @@ measured in the summary, drawn in the replay, and refused at load when it cannot
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from pathlib import Path
 from typing import Any
@@ -95,6 +96,23 @@ def test_the_replay_moves_a_platform_frame_under_the_bicycle(
         assert math.isclose(q["x"] ** 2 + q["y"] ** 2 + q["z"] ** 2 + q["w"] ** 2, 1.0, abs_tol=1e-12)
     static = [e["id"] for _s, m in trial.topic("/scene/static") for e in m["entities"]]
     assert "platform" in static
+
+
+def test_a_platform_settled_under_a_bicycle_at_rest_logs_what_publishing_every_period_would(
+        leaning_trial: tuple[LoadedExperiment, Path, Any], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A period whose results repeat the last one's is not published again: the file holds
+    exactly the platform channels, tf frames and summary of publishing every period."""
+    from bikesim.rig.platform.cueing import CueSample
+
+    loaded, _path, trial = leaning_trial
+    poses = [message for _t, message in trial.topic("/platform/pose")]
+    repeats = sum(1 for a, b in itertools.pairwise(poses) if a == b)
+    assert repeats > len(poses) // 2  # the bicycle waits at the kerb most of the trial
+    monkeypatch.setattr(CueSample, "repeated", property(lambda self: False))
+    every_period = run(loaded, tmp_path / "every-period.mcap")
+    for topic in ("/platform/pose", "/platform/actuators", "/tf", "/trial/summary"):
+        assert every_period.topic(topic) == trial.topic(topic), topic
 
 
 def test_the_arioui_platform_on_the_motorcycle_ride_stays_inside_table_one(tmp_path: Path) -> None:
