@@ -26,7 +26,7 @@ import itertools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from typing import Any, Final
 
 import orjson
@@ -407,7 +407,8 @@ class VehicleSceneEncoder:
             vehicle_id, x, y, angle = row[0], row[3], row[4], row[5]
             template = vehicles.get((vehicle_id, angle))
             if template is None:
-                template = vehicles[vehicle_id, angle] = self._template(row)
+                template = vehicles[vehicle_id, angle] = _vehicle_template(
+                    vehicle_id, row[1], row[2], angle, row[8], row[9], self._lifetime_s)
             head, back_x, back_y = template
             heads.append(head)
             coordinates += (x - back_x, y - back_y)
@@ -423,21 +424,27 @@ class VehicleSceneEncoder:
         parts[-1] = ending[:-1] + b"]}"
         return b"".join(parts)
 
-    def _template(self, row: Sequence[Any]) -> tuple[bytes, float, float]:
-        entity = vehicle_scene(0, [row], self._lifetime_s)["entities"][0]
-        cube = entity["cubes"][0]
-        # The entity without its stamp, lifetime and cube position, which each message
-        # supplies; the cube list comes last, so that the position closes it.
-        constant = {key: value for key, value in entity.items()
-                    if key not in ("timestamp", "lifetime", "cubes")}
-        cube_head = orjson.dumps({"size": cube["size"], "color": cube["color"],
-                                  "pose": {"orientation": cube["pose"]["orientation"]}})
-        height = orjson.dumps(cube["pose"]["position"]["z"])
-        head = (orjson.dumps(constant)[:-1] + b',"cubes":[' + cube_head[:-2]
-                + b',"position":{"z":' + height + b',"x":')
-        cos_h, sin_h, _qz, _qw = _heading_of(row[5])
-        half_length = 0.5 * row[8]
-        return head, half_length * cos_h, half_length * sin_h
+
+@lru_cache(maxsize=4096)  # a batch meets the same vehicles trial after trial
+def _vehicle_template(vehicle_id: str, vehicle_type: str, lane: str, angle: float, length: float,
+                      width: float, lifetime_s: float) -> tuple[bytes, float, float]:
+    """A vehicle's constant JSON for :class:`VehicleSceneEncoder`, up to its cube's x, and
+    the offsets [m] of the cube's centre from the front bumper."""
+    row = (vehicle_id, vehicle_type, lane, 0.0, 0.0, angle, 0.0, 0.0, length, width)
+    entity = vehicle_scene(0, [row], lifetime_s)["entities"][0]
+    cube = entity["cubes"][0]
+    # The entity without its stamp, lifetime and cube position, which each message
+    # supplies; the cube list comes last, so that the position closes it.
+    constant = {key: value for key, value in entity.items()
+                if key not in ("timestamp", "lifetime", "cubes")}
+    cube_head = orjson.dumps({"size": cube["size"], "color": cube["color"],
+                              "pose": {"orientation": cube["pose"]["orientation"]}})
+    height = orjson.dumps(cube["pose"]["position"]["z"])
+    head = (orjson.dumps(constant)[:-1] + b',"cubes":[' + cube_head[:-2]
+            + b',"position":{"z":' + height + b',"x":')
+    cos_h, sin_h, _qz, _qw = _heading_of(angle)
+    half_length = 0.5 * length
+    return head, half_length * cos_h, half_length * sin_h
 
 
 _NO_VEHICLES: Final = orjson.dumps({"deletions": [], "entities": []})

@@ -5,6 +5,7 @@ from __future__ import annotations
 import operator
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import orjson
@@ -82,6 +83,15 @@ class SceneSetup:
     """Whether a motion platform publishes ``platform.pose`` (drawn under the bicycle)."""
 
 
+@lru_cache(maxsize=16)  # a batch draws the same road and bicycle in every trial
+def _static_scene(lanes: tuple[LaneShape, ...], bike_length: float, bike_width: float,
+                  platform: bool) -> tuple[bytes, ...]:
+    """``/scene/static``'s messages, encoded: the road, the bicycle and any platform."""
+    return (orjson.dumps(foxglove_scene.road_scene(lanes)),
+            orjson.dumps(foxglove_scene.bike_scene(bike_length, bike_width)),
+            *((orjson.dumps(foxglove_scene.platform_scene()),) if platform else ()))
+
+
 class TrialRecorder(Component):
     """Writes ``/bike/state``, ``/rider/input``, ``/traffic/vehicles`` and any further
     :class:`BusChannel` (a rig's, a platform's) every period, and ``/trial/events`` as
@@ -124,10 +134,9 @@ class TrialRecorder(Component):
             self.scene_channel = writer.add_channel(foxglove_scene.scene_channel())
             static = writer.add_channel(foxglove_scene.scene_channel(
                 foxglove_scene.STATIC_SCENE_TOPIC))
-            writer.write(static, 0, foxglove_scene.road_scene(scene.lanes))
-            writer.write(static, 0, foxglove_scene.bike_scene(scene.bike_length, scene.bike_width))
-            if scene.platform:
-                writer.write(static, 0, foxglove_scene.platform_scene())
+            for message in _static_scene(scene.lanes, scene.bike_length, scene.bike_width,
+                                         scene.platform):
+                writer.write_encoded(static, 0, message)
             # A vehicle SUMO no longer reports vanishes from the replay within a scene update.
             self._vehicle_scene = foxglove_scene.VehicleSceneEncoder(
                 2.5 * self.period_s * scene.samples_per_scene)
@@ -148,7 +157,7 @@ class TrialRecorder(Component):
     def step(self, tick: int) -> None:
         stamp = (tick + 1) * self.dt_ns
         self._sample(stamp)
-        phase_changed = self._drain_events()
+        phase_changed = self._events_written != len(self.events) and self._drain_events()
         if phase_changed or stamp - self._last_checkpoint_ns >= CHECKPOINT_NS:
             self.writer.checkpoint()
             self._last_checkpoint_ns = stamp
