@@ -7,9 +7,10 @@ the same vehicles for the same number of SUMO steps. The two alternate so that
 machine noise hits both alike; medians are reported. Two more runs alternate
 with them: the traffic component alone (gap-controlled traffic reading, deriving
 and detecting, no bicycle) for the same SUMO steps, ``traffic_only_vs_bare_sumo``;
-bare stepping that also receives every vehicle's lane position
-(``bare_sumo_reading_positions_vs_bare_sumo``, the floor for any component that
-measures the traffic); and the full trial without the rider's bicycle in SUMO
+bare stepping that also receives every vehicle's lane position every step
+(``bare_sumo_reading_positions_vs_bare_sumo``: what reading every vehicle would cost,
+which the traffic does only for yielding vehicles, reading non-yielding ones near
+their conflict points); and the full trial without the rider's bicycle in SUMO
 (``traffic.ego: off``), ``overhead_vs_bare_sumo_ego_off``. Prints JSON.
 
     python bench/cosim_overhead.py [--repeats N] [--experiment FILE]
@@ -66,8 +67,7 @@ def bare_sumo(loaded: LoadedExperiment, steps: int) -> float:
 
 def bare_sumo_reading(loaded: LoadedExperiment, steps: int) -> float:
     """As :func:`bare_sumo`, but also receiving every vehicle's lane position each step
-    through the same subscriptions the traffic component uses: the least any
-    co-simulation that measures the traffic must do."""
+    through the subscriptions the traffic component uses for yielding vehicles."""
     plan = loaded.trials[0]
     step_ns = seconds_to_ns(loaded.experiment.traffic.step_length)
     vehicles = planned_vehicles(loaded, plan)
