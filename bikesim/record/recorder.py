@@ -169,8 +169,7 @@ class TrialRecorder(Component):
         self._drain_events()
 
     def _sample(self, stamp: int) -> None:
-        # The channel handles are called directly: a method call per message would cost
-        # about as much as the encoding.
+        # The channel handles are called directly, which spares a Python call per message.
         bus = self.bus
         for sampled in self._sampled:
             values = sampled.values_of(bus)
