@@ -34,7 +34,7 @@ import numpy.typing as npt
 from bikesim.errors import BikesimError
 from bikesim.hil.link import DeviceLink
 from bikesim.hil.pacing import Pacer
-from bikesim.hil.protocol import FLAG_FAILSAFE, CommandPacket, SensorPacket
+from bikesim.hil.protocol import FLAG_FAILSAFE, SEQ_MODULUS, CommandPacket, SensorPacket
 from bikesim.hil.script import RiderControls, RiderScript
 from bikesim.rig.settings import LinkSettings
 from bikesim.sim.component import Component, TrialContext
@@ -43,7 +43,6 @@ from bikesim.sim.signals import SignalBus
 PEDAL_AND_BRAKES: Final = ("rider.pedal_torque", "rider.front_brake_force", "rider.rear_brake_force")
 STEER_BY_ANGLE: Final = ("rider.steer_angle", "rider.steer_rate", "rider.steer_accel",
                           "rider.lean_torque", "rider.upright_support")
-_SEQUENCES = 1 << 32
 LEVER_TOLERANCE: Final = 0.02
 """How far outside 0..1 a brake lever may read before it is taken as a failed sensor (a
 potentiometer's offset and noise)."""
@@ -283,8 +282,8 @@ class LinkRider(Component):
         now = asdict(self.link.stats)
         counts = {name: now[name] - self._stats_at_start[name] for name in now}
         before, newest = self._seq_before, self._seq_newest
-        first = None if newest is None else (0 if before is None else (before + 1) % _SEQUENCES)
-        sent_by_rig = 0 if first is None or newest is None else (newest - first) % _SEQUENCES + 1
+        first = None if newest is None else (0 if before is None else (before + 1) % SEQ_MODULUS)
+        sent_by_rig = 0 if first is None or newest is None else (newest - first) % SEQ_MODULUS + 1
         # A corrupt packet was sent and arrived; an out-of-order one arrived, but late.
         lost = max(0, sent_by_rig - counts["accepted"] - counts["out_of_order"] - counts["corrupt"])
         return {"rig": self.address, "rate_hz": self.settings.rate_hz, **counts,

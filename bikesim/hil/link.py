@@ -23,6 +23,7 @@ from typing import Any, Final, Self
 from bikesim.errors import BikesimError, InputError
 from bikesim.hil.protocol import (
     FAILSAFE_COMMAND,
+    SEQ_MODULUS,
     CommandPacket,
     DeviceLimits,
     PacketError,
@@ -47,7 +48,6 @@ to ride out a burst of delay, short enough that two free-running clocks drifting
 100 ppm move the reference by only 1 ms."""
 
 _DATAGRAM_MAX = 65_536
-_SEQ_MOD = 1 << 32
 _ADDRESS = re.compile(r"udp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):([0-9]{1,5})")
 
 
@@ -78,7 +78,7 @@ def newer(a: int, b: int) -> bool:
     """Whether sequence number ``a`` comes after ``b`` in 32-bit serial-number arithmetic
     (RFC 1982): ``0 < (a − b) mod 2³² < 2³¹``. So 1 is newer than 2³² − 2; two numbers
     exactly 2³¹ apart are neither newer than the other."""
-    return 0 < (a - b) % _SEQ_MOD < _SEQ_MOD // 2
+    return 0 < (a - b) % SEQ_MODULUS < SEQ_MODULUS // 2
 
 
 def _resolve(address: str, *, passive: bool, family: int = socket.AF_UNSPEC) -> tuple[int, Any]:
@@ -343,7 +343,7 @@ class DeviceLink(_UdpEnd):
         if not self._send(data, target):
             self.stats.unsent += 1
             return False
-        self._seq = (self._seq + 1) % _SEQ_MOD
+        self._seq = (self._seq + 1) % SEQ_MODULUS
         self.stats.sent += 1
         self.stats.limited += bool(report.limited)
         self.stats.non_finite += bool(report.non_finite)

@@ -68,7 +68,9 @@ COMMAND_SIZE: Final = _COMMAND.size + _CRC.size
 FLOAT32_MAX: Final = _F32.unpack(b"\xff\xff\x7f\x7f")[0]
 """The largest finite float32 (about 3.4028e38)."""
 
-_SEQ_MAX = (1 << 32) - 1
+SEQ_MODULUS: Final = 1 << 32
+"""Sequence numbers are uint32: after 2^32 − 1 the next is 0."""
+_SEQ_MAX = SEQ_MODULUS - 1
 _STAMP_MAX = (1 << 64) - 1
 
 _SENSOR_FLOATS = ("pedal_torque", "crank_angle", "handlebar_angle", "handlebar_rate", "front_brake",

@@ -39,7 +39,7 @@ import orjson
 from bikesim.errors import InputError
 from bikesim.hil.link import RigEndpoint
 from bikesim.hil.pacing import REALTIME_PRIORITY, raise_priority, restore_priority
-from bikesim.hil.protocol import STATUS_RIDER_PRESENT, CommandPacket, SensorPacket
+from bikesim.hil.protocol import SEQ_MODULUS, STATUS_RIDER_PRESENT, CommandPacket, SensorPacket
 from bikesim.hil.script import RiderScript
 from bikesim.rig.settings import LinkSettings
 
@@ -268,7 +268,7 @@ class VirtualRig:
         if stuck is not None and self._running and t >= stuck.after:
             held: dict[str, Any] = {stuck.name: stuck.value}
             packet = dataclasses.replace(packet, **held)
-        self._seq = (self._seq + 1) % (1 << 32)
+        self._seq = (self._seq + 1) % SEQ_MODULUS
         if self._rng.random() < faults.loss:
             self.stats.dropped += 1
             self.stats.dropped_seqs.append(packet.seq)
