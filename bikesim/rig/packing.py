@@ -5,12 +5,15 @@ would spend most of its tick on the call. So each unit packs its parts into one 
 header of part boundaries, then the parts) and its kernel takes the part views out with
 :func:`part`, which costs nothing. The Python side keeps numpy views of the same parts.
 A unit names its parts once, in a :func:`~bikesim.foundation.layout.numbered` layout that
-both :func:`pack_parts` and its kernel's ``part(P, PARTS.motor)`` read.
+both :func:`pack_parts` and its kernel's ``part(P, PARTS.motor)`` read: a NamedTuple of the
+part names in order (the ones several units share are below). A state buffer's ``out`` and
+``stats`` follow its own parts (:class:`bikesim.rig.unit.RigUnit`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +22,26 @@ from bikesim.foundation.jit import kernel
 from bikesim.foundation.layout import names
 
 FloatArray = npt.NDArray[np.float64]
+
+
+class UnitOnly(NamedTuple):
+    """A buffer of the unit's own vector alone."""
+
+    unit: int
+
+
+class UnitAndMotor(NamedTuple):
+    """The unit's own vector, then its motor's."""
+
+    unit: int
+    motor: int
+
+
+class UnitAndDelay(NamedTuple):
+    """The unit's own vector, then its actuation delay line."""
+
+    unit: int
+    delay: int
 
 
 def pack(parts: Sequence[FloatArray]) -> tuple[FloatArray, list[FloatArray]]:

@@ -34,7 +34,7 @@ from bikesim.rig.devices.timing import RigTiming
 from bikesim.rig.fidelity import accumulate
 from bikesim.rig.handlebars.base import OUT, C, HandlebarUnit, Y
 from bikesim.rig.handlebars.sensing import common_array, controller_due, render_command, sense
-from bikesim.rig.packing import out_part, pack_parts, part, stats_part
+from bikesim.rig.packing import UnitAndMotor, out_part, pack_parts, part, stats_part
 from bikesim.rig.unit import check_unit_params, senses_exactly, with_exact_sensing
 from bikesim.vehicles.whipple import WhippleParams, canonical_matrices
 
@@ -102,13 +102,6 @@ class _State(NamedTuple):
     current_reference: int = SCALAR  # [A]
 
 
-# The parts of the packed buffers (bikesim.rig.packing), in order; out and stats follow
-# the state's own.
-class _ParamParts(NamedTuple):
-    unit: int
-    motor: int
-
-
 class _StateParts(NamedTuple):
     unit: int
     motor: int
@@ -118,7 +111,7 @@ class _StateParts(NamedTuple):
 
 D = offsets(_Params, start=size(C))
 Z = offsets(_State, start=size(Y))
-PARAM_PARTS = numbered(_ParamParts)
+PARAM_PARTS = numbered(UnitAndMotor)
 STATE_PARTS = numbered(_StateParts)
 
 

@@ -29,7 +29,7 @@ from bikesim.rig.devices.timing import RigTiming
 from bikesim.rig.fidelity import accumulate
 from bikesim.rig.handlebars.base import OUT, C, HandlebarUnit, Y
 from bikesim.rig.handlebars.sensing import common_array, controller_due, render_command, sense
-from bikesim.rig.packing import out_part, pack_parts, part, stats_part
+from bikesim.rig.packing import UnitAndDelay, out_part, pack_parts, part, stats_part
 from bikesim.rig.unit import check_unit_params, senses_exactly, with_exact_sensing
 
 FloatArray = npt.NDArray[np.float64]
@@ -98,22 +98,15 @@ class _State(NamedTuple):
     target_speed: int = SCALAR  # the motor's [rad/s]
 
 
-# The parts of the packed buffers (bikesim.rig.packing), in order; out and stats follow
-# the state's own.
 class _ParamParts(NamedTuple):
     unit: int
     clutch: int
 
 
-class _StateParts(NamedTuple):
-    unit: int
-    delay: int
-
-
 M = offsets(_Params, start=size(C))
 Z = offsets(_State, start=size(Y))
 PARAM_PARTS = numbered(_ParamParts)
-STATE_PARTS = numbered(_StateParts)
+STATE_PARTS = numbered(UnitAndDelay)
 
 
 @kernel

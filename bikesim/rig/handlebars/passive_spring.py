@@ -21,7 +21,7 @@ from bikesim.rig.devices.timing import RigTiming
 from bikesim.rig.fidelity import accumulate
 from bikesim.rig.handlebars.base import OUT, C, HandlebarUnit, Y
 from bikesim.rig.handlebars.sensing import common_array, controller_due, render_command, sense
-from bikesim.rig.packing import out_part, pack_parts, part, stats_part
+from bikesim.rig.packing import UnitAndDelay, UnitOnly, out_part, pack_parts, part, stats_part
 from bikesim.rig.unit import check_unit_params, senses_exactly, with_exact_sensing
 
 FloatArray = npt.NDArray[np.float64]
@@ -67,20 +67,9 @@ class _Params(NamedTuple):
     stiffness: int = SCALAR  # [N·m/rad]
 
 
-# The parts of the packed buffers (bikesim.rig.packing), in order; out and stats follow
-# the state's own.
-class _ParamParts(NamedTuple):
-    unit: int
-
-
-class _StateParts(NamedTuple):
-    unit: int
-    delay: int
-
-
 K = offsets(_Params, start=size(C))
-PARAM_PARTS = numbered(_ParamParts)
-STATE_PARTS = numbered(_StateParts)
+PARAM_PARTS = numbered(UnitOnly)
+STATE_PARTS = numbered(UnitAndDelay)
 
 
 @kernel

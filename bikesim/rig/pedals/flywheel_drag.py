@@ -38,7 +38,7 @@ from bikesim.rig.devices.encoder import count_step, quantise
 from bikesim.rig.devices.motor import MP, MS, MotorParams, motor_tick, new_motor_state
 from bikesim.rig.devices.timing import RigTiming, delay_line, delayed
 from bikesim.rig.fidelity import accumulate
-from bikesim.rig.packing import out_part, pack_parts, part, stats_part
+from bikesim.rig.packing import UnitAndMotor, out_part, pack_parts, part, stats_part
 from bikesim.rig.pedals.base import OUT, PedalUnit
 from bikesim.rig.unit import check_unit_params, senses_exactly, with_exact_sensing
 from bikesim.vehicles.longitudinal import LongitudinalModel, LongitudinalParams
@@ -161,13 +161,6 @@ class _State(NamedTuple):
     tick: int = SCALAR
 
 
-# The parts of the packed buffers (bikesim.rig.packing), in order; out and stats follow
-# the state's own.
-class _ParamParts(NamedTuple):
-    unit: int
-    motor: int
-
-
 class _StateParts(NamedTuple):
     unit: int
     motor: int
@@ -176,7 +169,7 @@ class _StateParts(NamedTuple):
 
 K = offsets(_Params)
 X = offsets(_State)
-PARAM_PARTS = numbered(_ParamParts)
+PARAM_PARTS = numbered(UnitAndMotor)
 STATE_PARTS = numbered(_StateParts)
 
 

@@ -136,8 +136,6 @@ class _State(NamedTuple):
     estimator_counts: int = SCALAR   # the encoder at the last tick [rad]
 
 
-# The parts of the packed buffers (bikesim.rig.packing), in order; out and stats follow
-# the state's own.
 class _ParamParts(NamedTuple):
     unit: int
     motor: int
