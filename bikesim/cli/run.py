@@ -47,6 +47,11 @@ def run(
         help="With --rig, for a rehearsal only: wait this many milliseconds for a sensor packet before "
              "the failsafe instead of the experiment's rig.link.watchdog, e.g. 200 on a loaded "
              "machine; recorded in each trial's summary (rig_link.watchdog).")] = None,
+    view: Annotated[str | None, typer.Option(
+        help="Serve the participant's first-person view at [HOST:]PORT: open "
+             "http://HOST:PORT/view in a browser (HOST defaults to 127.0.0.1, e.g. --view 8766). "
+             "Needs --realtime, or --pace 1 to watch a synthetic rider; settings in the "
+             "experiment's display section.")] = None,
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial.
 
@@ -54,7 +59,7 @@ def run(
     from bikesim.session.runner import SessionRequest, run_session
 
     request = SessionRequest(file, participant, out, pace, new_session, realtime, rig,
-                             rehearsal_watchdog_ms)
+                             rehearsal_watchdog_ms, view)
     guarded(lambda: run_session(request, TerminalReport()))
 
 

@@ -10,6 +10,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
+from bikesim.display.settings import DisplaySettings
 from bikesim.foundation.limits import MAX_TIMEOUT
 from bikesim.foundation.model import StrictModel
 from bikesim.foundation.names import Name as Name
@@ -409,7 +410,8 @@ class Experiment(StrictModel):
     rider, if any (:mod:`bikesim.rig.platform.settings`). ``population``: the synthetic participants of
     a batch study (:mod:`bikesim.riders.population`), whose groups draw the rider's
     parameters per participant; ``bikesim run`` rides the listed participants with the
-    ``rider`` section as it is.
+    ``rider`` section as it is. ``display``: the participant's view, for a run with
+    ``--view`` (:mod:`bikesim.display.settings`).
     """
 
     name: Name
@@ -428,6 +430,7 @@ class Experiment(StrictModel):
     platform: PlatformSettings | None = None
     population: PopulationSettings | None = None
     output: OutputSettings = OutputSettings()
+    display: DisplaySettings = DisplaySettings()
 
     @model_validator(mode="before")
     @classmethod

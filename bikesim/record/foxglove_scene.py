@@ -22,10 +22,8 @@ Units: SI (m, rad, s); stamps in integer ns since the trial started.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from functools import cache, lru_cache
 from typing import Any, Final
 
@@ -33,6 +31,7 @@ import orjson
 
 from bikesim.foundation.geometry import LaneCrossing
 from bikesim.foundation.network import LaneShape
+from bikesim.foundation.road import MARKING_WIDTH, Point2, RoadLane, road_lane, road_lines
 from bikesim.foundation.streams import VEHICLE_TYPES
 from bikesim.record.channels import ChannelSpec
 from bikesim.record.foxglove_jsonschema import load_shipped
@@ -127,78 +126,13 @@ ROAD_COLOUR: Final = (0.30, 0.30, 0.32, 1.0)
 """Asphalt grey (RGBA, 0…1)."""
 MARKING_COLOUR: Final = (0.95, 0.95, 0.95, 1.0)
 """White road markings (RGBA, 0…1)."""
-MARKING_WIDTH: Final = 0.12
-"""m; the narrow line of the German marking guidelines (RMS, Schmalstrich), drawn on the
-lane borders."""
-DASH_LENGTH: Final = 3.0
-"""m; a lane separator's dash, and :data:`DASH_GAP` the gap between dashes: the urban
-guide line ("Leitlinie innerorts", 3 m line, 6 m gap) of the RMS."""
-DASH_GAP: Final = 6.0
 MARKING_HEIGHT: Final = 0.01
 """m above the road surface, so that the markings never fight it for depth."""
-MITER_LIMIT: Final = 4.0
-"""A lane border at a bend is offset along the bisector, at most this many half-widths."""
-
-Point2 = tuple[float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class _Lane:
-    name: str
-    sumo_lane: str
-    edge: str
-    index: int
-    points: tuple[Point2, ...]
-    width: float
-
-
-def _as_lane(lane: LaneCrossing | LaneShape) -> _Lane:
-    if isinstance(lane, LaneShape):
-        name, sumo_lane, edge, index, points = (lane.lane_id, lane.lane_id, lane.edge_id, lane.index,
-                                                lane.points)
-    else:
-        name, sumo_lane, edge, index, points = (lane.name, lane.sumo_lane, lane.sumo_edge,
-                                                lane.sumo_lane_index, lane.centreline.points)
-    kept = [points[0]]
-    for point in points[1:]:
-        if math.dist(point, kept[-1]) > 1e-9:  # SUMO shapes may repeat a point
-            kept.append(point)
-    if len(kept) < 2:
-        raise ValueError(f"lane {name!r} has no length to draw")
-    return _Lane(name, sumo_lane, edge, index, tuple(kept), lane.width)
-
-
-def _offset(points: Sequence[Point2], distance: float) -> list[Point2]:
-    """The polyline ``distance`` [m] to the left of ``points`` (negative: to the right),
-    with mitred bends."""
-    directions = []
-    for (ax, ay), (bx, by) in itertools.pairwise(points):
-        length = math.hypot(bx - ax, by - ay)
-        directions.append(((bx - ax) / length, (by - ay) / length))
-    out = []
-    last = len(points) - 1
-    for i, (x, y) in enumerate(points):
-        if i in (0, last):
-            ux, uy = directions[0 if i == 0 else -1]
-            nx, ny, scale = -uy, ux, 1.0
-        else:
-            (ax, ay), (bx, by) = directions[i - 1], directions[i]
-            mx, my = ax + bx, ay + by
-            norm = math.hypot(mx, my)
-            if norm < 1e-9:  # the shape turns back on itself: no bisector
-                nx, ny, scale = -ay, ax, 1.0
-            else:
-                nx, ny = -my / norm, mx / norm
-                cos_half = nx * -ay + ny * ax  # between the bisector's and a segment's normal
-                scale = 1.0 / max(cos_half, 1.0 / MITER_LIMIT)
-        out.append((x + distance * scale * nx, y + distance * scale * ny))
-    return out
-
-
-def _surface(lane: _Lane) -> Json:
+def _surface(lane: RoadLane) -> Json:
     """The lane as a triangle strip between its borders (counter-clockwise seen from above)."""
-    half = 0.5 * lane.width
-    left, right = _offset(lane.points, half), _offset(lane.points, -half)
+    left, right = lane.border(1), lane.border(-1)
     points = []
     for (lx, ly), (rx, ry) in zip(left, right, strict=True):
         points.append(_point(lx, ly, 0.0))
@@ -209,27 +143,6 @@ def _surface(lane: _Lane) -> Json:
         indices.extend((l0, r0, r1, l0, r1, l1))
     return {"pose": _pose(), "points": points, "color": _rgba(*ROAD_COLOUR), "colors": [],
             "indices": indices}
-
-
-def _dashes(points: Sequence[Point2], dash: float, gap: float) -> list[Point2]:
-    """Pairs of end points of the dashes along a polyline, starting with a dash."""
-    out: list[Point2] = []
-    period = dash + gap
-    travelled = 0.0  # along the polyline at the start of the current segment
-    for (ax, ay), (bx, by) in itertools.pairwise(points):
-        length = math.hypot(bx - ax, by - ay)
-        ux, uy = (bx - ax) / length, (by - ay) / length
-        # The period (dash and gap) under way where this segment starts.
-        k = math.floor(travelled / period)
-        while (start := k * period - travelled) < length:
-            end = min(start + dash, length)
-            start = max(start, 0.0)
-            if end > start:
-                out.append((ax + start * ux, ay + start * uy))
-                out.append((ax + end * ux, ay + end * uy))
-            k += 1
-        travelled += length
-    return out
 
 
 def _line(points: Sequence[Point2], line_type: int) -> Json:
@@ -254,36 +167,14 @@ def road_scene(lanes: Iterable[LaneCrossing | LaneShape]) -> Json:
     edges and the line between opposing directions, is solid, and drawn once where two
     lanes share it (both shapes with the same vertices, as on the parametric streets).
     """
-    outlines = [_as_lane(lane) for lane in lanes]
+    outlines = [road_lane(lane) for lane in lanes]
     entities = []
     for lane in outlines:
         entities.append(_entity(WORLD_FRAME, f"lane/{lane.name}", triangles=[_surface(lane)],
                                 metadata=(("sumo_lane", lane.sumo_lane),
                                           ("width_m", f"{lane.width:g}"))))
-    indices_by_edge: dict[str, set[int]] = {}
-    for lane in outlines:
-        indices_by_edge.setdefault(lane.edge, set()).add(lane.index)
-    lines = []
-    drawn: set[tuple[Point2, ...]] = set()
-
-    def solid(points: list[Point2]) -> None:
-        key = tuple(sorted((round(x, 2), round(y, 2)) for x, y in points))
-        if key not in drawn:
-            drawn.add(key)
-            lines.append(_line(points, _LINE_STRIP))
-
-    for lane in outlines:
-        neighbours = indices_by_edge[lane.edge]
-        half = 0.5 * lane.width
-        left = _offset(lane.points, half)  # SUMO's lane index grows from right to left
-        if lane.index + 1 in neighbours:
-            dashes = _dashes(left, DASH_LENGTH, DASH_GAP)
-            if dashes:
-                lines.append(_line(dashes, _LINE_LIST))
-        else:
-            solid(left)
-        if lane.index - 1 not in neighbours:
-            solid(_offset(lane.points, -half))
+    lines = [_line(list(line.points), _LINE_STRIP if line.style == "solid" else _LINE_LIST)
+             for line in road_lines(outlines)]
     if lines:
         entities.append(_entity(WORLD_FRAME, "markings", lines=lines))
     return _scene(entities)

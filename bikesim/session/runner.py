@@ -21,6 +21,7 @@ from bikesim.errors import BikesimError, InputError
 from bikesim.foundation.outputs import check_output_folder
 
 if TYPE_CHECKING:
+    from bikesim.display.link import ViewServer
     from bikesim.foundation.streams import PlannedVehicle
     from bikesim.hil.connect import RigConnection
     from bikesim.hil.link import LinkStats
@@ -39,7 +40,8 @@ class SessionRequest:
     simulated seconds per wall-clock second (None: as fast as possible); ``realtime``: every
     tick paced to the wall clock; ``rig``: ``udp://HOST:PORT`` of the rig the participant
     rides (needs ``realtime``); ``rehearsal_watchdog_ms``: a rehearsal's watchdog [ms] instead
-    of the experiment's ``rig.link.watchdog``."""
+    of the experiment's ``rig.link.watchdog``; ``view``: ``[HOST:]PORT`` where the
+    participant's view is served (:mod:`bikesim.display`), needs ``realtime`` or ``pace``."""
 
     experiment: Path
     participant: str | None = None
@@ -49,6 +51,7 @@ class SessionRequest:
     realtime: bool = False
     rig: str | None = None
     rehearsal_watchdog_ms: float | None = None
+    view: str | None = None
 
     def check(self) -> None:
         """Refuse options that do not go together, before the experiment is read."""
@@ -62,6 +65,14 @@ class SessionRequest:
             raise InputError("goes with --rig: it is the rig link's watchdog",
                              field="--rehearsal-watchdog-ms", value=self.rehearsal_watchdog_ms,
                              has_value=True)
+        if self.view is not None:
+            from bikesim.display.link import parse_view_address
+
+            parse_view_address(self.view)
+            if self.pace is None and not self.realtime:
+                raise InputError("a view is watched in time: add --realtime, or --pace 1 to watch "
+                                 "a synthetic rider", field="--view", value=self.view,
+                                 has_value=True)
         if self.pace is not None and self.realtime:
             raise InputError("goes with --realtime, which paces every tick at real time; give one",
                              field="--pace", value=self.pace, has_value=True)
@@ -147,6 +158,13 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             # The rig must answer before anything is written (a silent rig is bad input).
             connection = links.enter_context(rig)
             report.notice(answered)
+        view = None
+        if request.view is not None:
+            from bikesim.display.link import ViewServer
+
+            # Bound before anything is written: a port in use is bad input.
+            view = links.enter_context(ViewServer(request.view))
+            report.notice(f"participant's view at {view.url}")
         with participant_lock(root):
             # Everything is decided before anything is written: a refusal changes nothing.
             session_plan = prepare_session(root, study, new_session=request.new_session)
@@ -160,7 +178,7 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             ridden = loaded.for_participant(who)  # the participant's own bicycle and mass
             if request.realtime:
                 warm_up(ridden, plans[0], who)
-            runs = _Trials(request, ridden, who, plans, connection, report)
+            runs = _Trials(request, ridden, who, plans, connection, view, report)
             for plan in plans:
                 if plan.index in session_plan.to_run:
                     runs.run(plan, session_plan.folder, session)
@@ -197,9 +215,9 @@ class _Trials:
 
     def __init__(self, request: SessionRequest, ridden: LoadedExperiment, participant: str,
                  plans: Sequence[TrialPlan], connection: RigConnection | None,
-                 report: SessionReport) -> None:
+                 view: ViewServer | None, report: SessionReport) -> None:
         self.request, self.ridden, self.participant = request, ridden, participant
-        self.plans, self.connection, self.report = plans, connection, report
+        self.plans, self.connection, self.view, self.report = plans, connection, view, report
 
     def run(self, plan: TrialPlan, folder: Path, session: SessionLog) -> None:
         """Run ``plan`` into its file in ``folder``; raise when it was aborted."""
@@ -218,6 +236,10 @@ class _Trials:
         observers = self.report.trial_started(TrialStart(
             self.participant, plan, len(self.plans), self.ridden, pacer,
             None if connection is None else connection.link.stats))
+        if self.view is not None:
+            from bikesim.session.view import scene_stream
+
+            observers = (*observers, scene_stream(self.ridden, plan, self.participant, self.view))
         result = run_trial(self.ridden, plan, self.participant, path, pace=self.request.pace,
                            pacer=pacer, controls=None if connection is None else connection.rider,
                            observers=observers)

@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
+from bikesim.foundation import road
 from bikesim.foundation.geometry import LaneCentreline, LaneCrossing, sumo_angle_to_heading
 from bikesim.foundation.network import LaneShape
 from bikesim.foundation.streams import VEHICLE_TYPES, VehicleTypeName
@@ -411,7 +412,7 @@ def marking_lines(lanes: Any) -> tuple[list[float], list[list[tuple[float, float
     (markings,) = [e for e in fs.road_scene(lanes)["entities"] if e["id"] == "markings"]
     solid, dashed = [], []
     for line in markings["lines"]:
-        assert line["thickness"] == fs.MARKING_WIDTH and line["pose"]["position"]["z"] > 0
+        assert line["thickness"] == road.MARKING_WIDTH and line["pose"]["position"]["z"] > 0
         points = [(p["x"], p["y"]) for p in line["points"]]
         if line["type"] == 0:
             ys = {round(y, 9) for _, y in points}
@@ -434,9 +435,9 @@ def test_edge_lines_are_solid_and_lane_separators_dashed() -> None:
         along = [x if y == 3.5 else 600.0 - x for x, _ in points]
         starts, ends = along[0::2], along[1::2]
         assert starts[0] == pytest.approx(0.0)
-        assert all(e - s == pytest.approx(fs.DASH_LENGTH) for s, e in zip(starts, ends, strict=True))
-        assert all(s2 - e1 == pytest.approx(fs.DASH_GAP) for e1, s2 in zip(ends, starts[1:], strict=False))
-        assert len(starts) == math.ceil(600.0 / (fs.DASH_LENGTH + fs.DASH_GAP))
+        assert all(e - s == pytest.approx(road.DASH_LENGTH) for s, e in zip(starts, ends, strict=True))
+        assert all(s2 - e1 == pytest.approx(road.DASH_GAP) for e1, s2 in zip(ends, starts[1:], strict=False))
+        assert len(starts) == math.ceil(600.0 / (road.DASH_LENGTH + road.DASH_GAP))
 
 
 def test_the_line_between_opposing_lanes_is_solid_and_drawn_once() -> None:

@@ -1,0 +1,181 @@
+"""The view server as the lockstep loop sees it: a separate process, started once per session,
+that the loop hands the scene to without ever waiting for it.
+
+The parent binds the server's TCP port itself, before anything else starts, so that a port in
+use or a bad host is refused as bad input; the process inherits the listening socket
+(:mod:`bikesim.display.server`). Frames go to it as loopback UDP datagrams from a
+non-blocking socket: when the server lags or has died, a datagram is dropped by the kernel or
+refused, and counted, never queued. The world and end messages, once per trial and outside
+the ticks, go down its standard input, one JSON line each. What the renderers report back
+(``drawn``, and the server's own counts) comes back as datagrams on the same socket.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import select
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+from types import TracebackType
+from typing import IO, Final, Self
+
+import orjson
+
+from bikesim.display.protocol import MAX_DATAGRAM, Message, decode, encode
+from bikesim.errors import BikesimError, InputError
+
+DEFAULT_HOST: Final = "127.0.0.1"
+DEFAULT_VIEW_PORT: Final = 8766
+READY_TIMEOUT_S: Final = 20.0
+"""How long the server process may take to start (it imports websockets) [s]."""
+MAX_FEEDBACK_PER_POLL: Final = 64
+"""Datagrams read back per poll at the most, so that a flood cannot hold up a tick."""
+
+_ADDRESS = re.compile(r"^(?:(\[[^\]]+\]|[^:\[\]]+):)?(\d+)$")
+
+
+def parse_view_address(address: str, option: str = "--view") -> tuple[str, int]:
+    """(host, port) of ``[HOST:]PORT`` (an IPv6 host in brackets; no host: loopback)."""
+    match = _ADDRESS.match(address.strip())
+    if match is None or not 0 <= int(match.group(2)) <= 65535:
+        raise InputError("expected [HOST:]PORT, e.g. 8766 or 127.0.0.1:8766 (port 0: any free "
+                         "port)", field=option, value=address, has_value=True)
+    host = match.group(1)
+    return (DEFAULT_HOST if host is None else host.strip("[]")), int(match.group(2))
+
+
+def listening_socket(address: str, option: str) -> socket.socket:
+    """A TCP socket bound to ``[HOST:]PORT`` and listening; bad input when it cannot be."""
+    host, port = parse_view_address(address, option)
+    try:
+        found = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise InputError(f"cannot resolve the host: {exc.strerror}", field=option, value=address,
+                         has_value=True) from None
+    family, _, _, _, sockaddr = found[0]
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind(sockaddr)
+        sock.listen(16)
+    except OSError as exc:
+        sock.close()
+        raise InputError(f"cannot listen there: {exc.strerror or exc}", field=option,
+                         value=address, has_value=True) from None
+    return sock
+
+
+class ViewServer:
+    """The view server process for one session, serving ``[HOST:]PORT`` (``option`` names
+    the command-line option it came from, for errors). Open it with ``with``."""
+
+    def __init__(self, address: str, option: str = "--view") -> None:
+        self.address, self.option = address, option
+        parse_view_address(address, option)
+        self.process: subprocess.Popen[bytes] | None = None
+        self._frames: socket.socket | None = None
+        self.url = ""
+
+    def __enter__(self) -> Self:
+        listener = listening_socket(self.address, self.option)
+        try:
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", "bikesim.display.server", "--http-fd", str(listener.fileno())],
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, pass_fds=(listener.fileno(),))
+            host, port = listener.getsockname()[:2]
+        finally:
+            listener.close()  # the server holds its own copy
+        try:
+            ready = self._ready_line()
+            frames = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            frames.setblocking(False)
+            frames.connect(("127.0.0.1", int(ready["udp_port"])))
+        except BaseException:
+            self.close()
+            raise
+        self._frames = frames
+        shown = f"[{host}]" if ":" in host else host
+        self.url = f"http://{shown}:{port}/view"
+        return self
+
+    def _ready_line(self) -> Message:
+        assert self.process is not None and self.process.stdout is not None
+        out = self.process.stdout
+        readable, _, _ = select.select([out], [], [], READY_TIMEOUT_S)
+        line = out.readline() if readable else b""
+        try:
+            ready = decode(line)
+        except ValueError:
+            ready = {}
+        if ready.get("type") != "ready":
+            raise BikesimError(f"the view server did not start (it printed {line[:200]!r} within "
+                               f"{READY_TIMEOUT_S:g} s)")
+        return ready
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """End the session's view: the server closes its renderers and exits."""
+        if self._frames is not None:
+            self._frames.close()
+            self._frames = None
+        process, self.process = self.process, None
+        if process is None:
+            return
+        stdin: IO[bytes] | None = process.stdin
+        if stdin is not None:
+            with contextlib.suppress(OSError):  # it has died already
+                stdin.close()
+        try:
+            process.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+        if process.stdout is not None:
+            process.stdout.close()
+
+    @property
+    def pid(self) -> int | None:
+        return None if self.process is None else self.process.pid
+
+    def send_frame(self, data: bytes) -> bool:
+        """Hand one frame to the server; False when it was not taken (dropped)."""
+        if self._frames is None or len(data) > MAX_DATAGRAM:
+            return False
+        try:
+            self._frames.send(data)
+        except (BlockingIOError, ConnectionRefusedError, OSError):
+            return False
+        return True
+
+    def send_control(self, message: Message) -> bool:
+        """Send a world or end message; False when the server is gone."""
+        process = self.process
+        if process is None or process.stdin is None or process.poll() is not None:
+            return False
+        try:
+            process.stdin.write(encode(message) + b"\n")
+            process.stdin.flush()
+        except (BrokenPipeError, OSError):
+            return False
+        return True
+
+    def feedback(self) -> Iterator[Message]:
+        """What the renderers and the server reported since the last call (non-blocking)."""
+        frames = self._frames
+        if frames is None:
+            return
+        for _ in range(MAX_FEEDBACK_PER_POLL):
+            try:
+                data = frames.recv(MAX_DATAGRAM)
+            except (BlockingIOError, ConnectionRefusedError, OSError):
+                return
+            try:
+                yield decode(data)
+            except (ValueError, orjson.JSONDecodeError):
+                continue  # not ours: the loop never stops for a bad datagram

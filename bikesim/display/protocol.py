@@ -1,0 +1,34 @@
+"""The scene protocol's messages (docs/scene-protocol.md): pure functions, no I/O."""
+
+from __future__ import annotations
+
+from typing import Any, Final
+
+import orjson
+
+PROTOCOL: Final = "bikesim.scene"
+VERSION: Final = 1
+"""The scene protocol's version; a renderer that asks for another is refused."""
+
+MAX_DATAGRAM: Final = 65_507
+"""The largest UDP payload over IPv4 [bytes]: a frame must fit in one datagram."""
+
+Message = dict[str, Any]
+
+
+def encode(message: Message) -> bytes:
+    """A message as the UTF-8 JSON text the protocol sends (floats as they are)."""
+    return orjson.dumps(message)
+
+
+def decode(data: bytes | str) -> Message:
+    """A message from its JSON text; raises ValueError when it is not a JSON object with a
+    ``type``."""
+    message = orjson.loads(data)
+    if not isinstance(message, dict) or not isinstance(message.get("type"), str):
+        raise ValueError("a scene message is a JSON object with a type")
+    return message
+
+
+def end_message(tick: int, outcome: str) -> Message:
+    return {"type": "end", "version": VERSION, "tick": tick, "outcome": outcome}

@@ -1,0 +1,148 @@
+"""The scene stream: the lockstep loop's side of the participant's view.
+
+:class:`SceneStream` is a component that only reads the bus. At the display rate it builds a
+``frame`` of the scene protocol (docs/scene-protocol.md) from the ridden vehicle's pose and
+the traffic frame, and hands it to the view server (:class:`~bikesim.display.link.ViewServer`)
+without waiting. What the renderers report back, each frame they drew and when, gives the
+trial summary's ``display`` section: the frames sent, dropped and drawn, and the latency from
+the loop to the screen.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Final, Protocol
+
+import numpy as np
+
+from bikesim.display.protocol import VERSION, Message, encode, end_message
+from bikesim.foundation.frames import TrafficFrame
+from bikesim.foundation.signal_names import (
+    BIKE_HEADING,
+    BIKE_LEAN,
+    BIKE_STEER,
+    BIKE_X,
+    BIKE_Y,
+    TRAFFIC_FRAME,
+)
+from bikesim.sim.component import Component, TrialContext
+
+FINAL_REPORTS_S: Final = 0.2
+"""How long a trial's end waits for the renderers' last reports [s], after its last tick."""
+
+
+class SceneSink(Protocol):
+    """Where the stream's messages go (:class:`~bikesim.display.link.ViewServer`)."""
+
+    def send_frame(self, data: bytes) -> bool: ...
+
+    def send_control(self, message: Message) -> bool: ...
+
+    def feedback(self) -> Any: ...
+
+
+def display_period_ticks(rate_hz: float, dt: float) -> int:
+    """The whole number of ticks of ``dt`` [s] between frames nearest to ``rate_hz`` [Hz]."""
+    return max(1, round(1.0 / (rate_hz * dt)))
+
+
+class SceneStream(Component):
+    """Sends ``world`` at the trial's start, a frame every ``period_ticks`` ticks of ``dt``
+    [s], and ``end`` at its end, to ``sink``.
+
+    ``eye_height`` [m] above the road and ``eye_back`` [m] behind the vehicle's front give
+    the participant's eye; a leaning vehicle rolls it about the line where its wheels touch
+    the road."""
+
+    role = "recorder"
+    name = "display"
+    reads = (BIKE_X, BIKE_Y, BIKE_HEADING, TRAFFIC_FRAME)
+
+    def __init__(self, sink: SceneSink, world: Message, period_ticks: int, dt: float,
+                 eye_height: float, eye_back: float) -> None:
+        super().__init__(period_ticks * dt)
+        self.sink, self.world = sink, world
+        self.eye_height, self.eye_back = eye_height, eye_back
+        self.rate_hz = 1.0 / (period_ticks * dt)
+        self.sent = self.dropped = self.seq = 0
+        self.latencies_ns: list[int] = []
+        self.drawn_first_ns: int | None = None
+        self.drawn_last_ns = 0
+        self.server: Message = {}
+
+    def start(self, ctx: TrialContext) -> None:
+        self.bus = ctx.bus
+        self.phases = ctx.phases
+        self.dt = ctx.clock.dt
+        # Only a leaning or steered vehicle publishes these; an upright one shows 0.
+        self.leans = BIKE_LEAN in ctx.bus
+        self.steers = BIKE_STEER in ctx.bus
+        self.world_sent = self.sink.send_control(self.world)
+
+    def frame(self, tick: int) -> Message:
+        """The scene at the time of tick ``tick + 1``, as a ``frame`` message."""
+        bus = self.bus
+        x, y, heading = bus[BIKE_X], bus[BIKE_Y], bus[BIKE_HEADING]
+        lean = bus[BIKE_LEAN] if self.leans else 0.0
+        steer = bus[BIKE_STEER] if self.steers else 0.0
+        c, s = math.cos(heading), math.sin(heading)
+        up, side = self.eye_height * math.cos(lean), self.eye_height * math.sin(lean)
+        # The rider's right is (s, -c); a lean to the right carries the eye that way.
+        eye = [x - self.eye_back * c + side * s, y - self.eye_back * s - side * c, up]
+        traffic: TrafficFrame = bus[TRAFFIC_FRAME]
+        vehicles = []
+        for vid, vtype, _lane, fx, fy, angle, speed, _pos, length, width, _read in traffic.vehicles:
+            h = math.radians(90.0 - angle)  # SUMO's angle: 0 north, clockwise
+            half = 0.5 * length
+            vehicles.append([vid, vtype, fx - half * math.cos(h), fy - half * math.sin(h), 0.0, h,
+                             speed, length, width])
+        return {"type": "frame", "version": VERSION, "seq": self.seq, "tick": tick + 1,
+                "t": (tick + 1) * self.dt, "mono_ns": time.monotonic_ns(),
+                "phase": self.phases.phase, "rider": [x, y, 0.0, heading, lean, steer],
+                "eye": eye, "vehicles": vehicles}
+
+    def step(self, tick: int) -> None:
+        if self.sink.send_frame(encode(self.frame(tick))):
+            self.sent += 1
+        else:
+            self.dropped += 1
+        self.seq += 1
+        self._read_feedback()
+
+    def _read_feedback(self) -> None:
+        for message in self.sink.feedback():
+            kind = message.get("type")
+            if kind == "drawn":
+                drawn_ns, sent_ns = message.get("drawn_ns"), message.get("mono_ns")
+                if isinstance(drawn_ns, int | float) and isinstance(sent_ns, int | float):
+                    self.latencies_ns.append(int(drawn_ns - sent_ns))
+                    if self.drawn_first_ns is None:
+                        self.drawn_first_ns = int(drawn_ns)
+                    self.drawn_last_ns = int(drawn_ns)
+            elif kind == "server":
+                self.server = message
+
+    def finish(self, ctx: TrialContext, end_tick: int) -> None:
+        self.sink.send_control(end_message(end_tick, ctx.phases.outcome or "aborted"))
+        deadline = time.monotonic() + FINAL_REPORTS_S
+        while time.monotonic() < deadline:  # the last frames' reports are on their way
+            self._read_feedback()
+            time.sleep(0.01)
+
+    def measures(self) -> dict[str, Any]:
+        drawn = len(self.latencies_ns)
+        span_s = (0.0 if self.drawn_first_ns is None
+                  else (self.drawn_last_ns - self.drawn_first_ns) / 1e9)
+        latency_ms = np.asarray(self.latencies_ns, dtype=float) / 1e6
+        return {
+            "rate_hz": self.rate_hz,
+            "world_sent": self.world_sent,
+            "frames_sent": self.sent,
+            "frames_dropped": self.dropped,
+            "frames_drawn": drawn,
+            "frames_skipped_by_server": int(self.server.get("frames_skipped", 0)),
+            "fps": (drawn - 1) / span_s if drawn > 1 and span_s > 0 else 0.0,
+            **{f"latency_{name}_ms": (float(np.percentile(latency_ms, q)) if drawn else None)
+               for name, q in (("p50", 50), ("p99", 99), ("max", 100))},
+        }
