@@ -128,6 +128,9 @@ def _print_summary(path: Path, meta: dict[str, Any], summary: dict[str, Any],
     fidelity = tables.fidelity_rows(summary)
     if fidelity:
         stdout.print(_table(tables.FIDELITY_COLUMNS, fidelity, "rig and platform fidelity"))
+    shown = tables.display_rows(summary)
+    if shown:
+        stdout.print(_table(tables.DISPLAY_COLUMNS, shown, "the participant's view"))
     collisions = tables.collision_rows(summary)
     if collisions:
         stdout.print(_table(tables.COLLISION_COLUMNS, collisions, "collisions"))

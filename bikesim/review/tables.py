@@ -150,6 +150,28 @@ def fidelity_rows(summary: Mapping[str, Any]) -> list[list[str]]:
     return rows
 
 
+DISPLAY_COLUMNS = ("rate [Hz]", "frames sent", "dropped", "drawn", "skipped by server",
+                   "drawn per s", "latency p50 [ms]", "p99 [ms]", "max [ms]")
+
+
+def display_rows(summary: Mapping[str, Any]) -> list[list[str]]:
+    """The participant's view of the trial (the summary's ``display`` section): the frames
+    the loop sent, those the server did not take, those a renderer drew, and the latency
+    from the loop to the screen; none when the trial had no view."""
+    entry = summary.get("display")
+    if not isinstance(entry, Mapping):
+        return []
+
+    def ms(key: str) -> str:
+        value = entry.get(key)
+        return "—" if value is None else f"{value:.1f}"
+
+    return [[f"{entry['rate_hz']:.1f}", str(entry["frames_sent"]), str(entry["frames_dropped"]),
+             str(entry["frames_drawn"]), str(entry["frames_skipped_by_server"]),
+             f"{entry['fps']:.1f}", ms("latency_p50_ms"), ms("latency_p99_ms"),
+             ms("latency_max_ms")]]
+
+
 FOLDER_COLUMNS = ("experiment", "participant", "trial", "outcome", "accepted gap (designed→achieved)",
                   "start delay", "crossing time", "time to spare", "min distance", "min TTC")
 
