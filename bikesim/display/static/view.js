@@ -1,0 +1,716 @@
+// bikesim's first-person view: one browser window is one screen of the participant's view.
+//
+// It subscribes to the scene stream at ws://<this host>/scene (docs/scene-protocol.md), builds
+// the street from the trial's `world` message and draws every `frame` from the participant's
+// eye. After each drawn frame it reports `drawn`, with the time on the server's clock (an
+// NTP-style handshake maps this page's clock to it), so the loop can log the latency from the
+// tick to the screen.
+//
+// World coordinates are SUMO's and are used as they come: x east, y north, z up (metres),
+// headings in radians counter-clockwise from +x, lean positive to the rider's right.
+
+import * as THREE from "three";
+
+const PROTOCOL = "bikesim.scene";
+const VERSION = 1;
+// Clock handshake: probes at connect, then one every few seconds; the offset comes from the
+// probe with the shortest round trip among the most recent ones (a window, so that the
+// offset follows a drift between two machines' clocks).
+const CLOCK_PROBES_AT_CONNECT = 8;
+const CLOCK_PROBE_PERIOD_MS = 5000;
+const CLOCK_PROBE_WINDOW = 16;
+// How far the newest frame's motion may be carried forward when no newer frame has come [s].
+const DEFAULT_MAX_EXTRAPOLATION_S = 0.05;
+const RECONNECT_MS = 1000;
+
+// Unlit surfaces show exactly these sRGB colours; tests read them through state().palette.
+const PALETTE = {
+  sky: [150, 196, 234],
+  grass: [88, 132, 62],
+  road: [88, 88, 92],
+  pavement: [168, 166, 160],
+  marking: [236, 236, 232],
+  crossing: [110, 108, 104],
+};
+const KERB_COLOUR = [196, 194, 188];
+const TRUNK_COLOUR = [96, 70, 44];
+const CROWN_COLOUR = [52, 96, 44];
+const POST_COLOUR = [70, 72, 76];
+const WHEEL_COLOUR = [22, 22, 22];
+const FRONT_LIGHT_COLOUR = [255, 255, 240];
+const REAR_LIGHT_COLOUR = [200, 0, 0];
+const UNKNOWN_VEHICLE_COLOUR = [128, 128, 128];
+
+// Sizes of the things the world message leaves to the renderer [m].
+const KERB_STONE_WIDTH = 0.15;
+const MITER_LIMIT = 4; // a border at a bend moves along the bisector at most this many widths
+const GROUND_DEPTH = 0.03; // the grass lies this far below the road, so they never fight
+const TREE_SPACING = [9, 22]; // along a kerb, between one tree and the next
+const TREE_SETBACK = [1.0, 7.0]; // beyond the pavement's outer edge
+const TREE_HEIGHT = [4.5, 8.0];
+const POST_SPACING = 30;
+const POST_HEIGHT = 4.0;
+const PATH_CLEARANCE = 2.0; // kept free beside the rider's path, beyond its half-width
+
+function srgb([r, g, b]) {
+  return new THREE.Color().setRGB(r / 255, g / 255, b / 255, THREE.SRGBColorSpace);
+}
+
+function unlit(colour, extra = {}) {
+  return new THREE.MeshBasicMaterial({ color: srgb(colour), side: THREE.DoubleSide, ...extra });
+}
+
+// Lying surfaces drawn over one another (grass, lanes, crossing, markings) are ordered by
+// the depth test's polygon offset instead of a visible height.
+function decal(colour, layer) {
+  return unlit(colour, { polygonOffset: true, polygonOffsetFactor: -layer, polygonOffsetUnits: -4 * layer });
+}
+
+// ---------------------------------------------------------------------------------------
+// Geometry helpers (plane geometry in x, y; z given).
+
+function offsetPolyline(points, distance) {
+  // The polyline `distance` to the left of `points` (negative: to the right), mitred.
+  const dirs = [];
+  for (let i = 0; i + 1 < points.length; i++) {
+    const dx = points[i + 1][0] - points[i][0];
+    const dy = points[i + 1][1] - points[i][1];
+    const n = Math.hypot(dx, dy) || 1;
+    dirs.push([dx / n, dy / n]);
+  }
+  const out = [];
+  const last = points.length - 1;
+  for (let i = 0; i <= last; i++) {
+    let nx, ny, scale = 1;
+    if (i === 0 || i === last) {
+      const [ux, uy] = dirs[i === 0 ? 0 : dirs.length - 1];
+      nx = -uy; ny = ux;
+    } else {
+      const [ax, ay] = dirs[i - 1];
+      const [bx, by] = dirs[i];
+      const mx = ax + bx, my = ay + by;
+      const norm = Math.hypot(mx, my);
+      if (norm < 1e-9) {
+        nx = -ay; ny = ax;
+      } else {
+        nx = -my / norm; ny = mx / norm;
+        const cosHalf = nx * -ay + ny * ax;
+        scale = 1 / Math.max(cosHalf, 1 / MITER_LIMIT);
+      }
+    }
+    out.push([points[i][0] + distance * scale * nx, points[i][1] + distance * scale * ny]);
+  }
+  return out;
+}
+
+function cleanPolyline(points) {
+  const kept = [];
+  for (const p of points) {
+    const q = kept[kept.length - 1];
+    if (!q || Math.hypot(p[0] - q[0], p[1] - q[1]) > 1e-9) kept.push(p);
+  }
+  return kept;
+}
+
+// Triangles between two polylines of the same length, each point [x, y, z].
+function addStrip(positions, a, b) {
+  for (let i = 0; i + 1 < a.length; i++) {
+    positions.push(...a[i], ...b[i], ...a[i + 1]);
+    positions.push(...a[i + 1], ...b[i], ...b[i + 1]);
+  }
+}
+
+function at(points, z) {
+  return points.map(([x, y]) => [x, y, z]);
+}
+
+function meshOf(positions, material) {
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute("position", new THREE.Float32BufferAttribute(positions, 3));
+  geometry.computeVertexNormals();
+  return new THREE.Mesh(geometry, material);
+}
+
+function distanceToPolyline(p, points) {
+  let best = Infinity;
+  for (let i = 0; i + 1 < points.length; i++) {
+    const [ax, ay] = points[i];
+    const [bx, by] = points[i + 1];
+    const dx = bx - ax, dy = by - ay;
+    const len2 = dx * dx + dy * dy;
+    const s = len2 > 0 ? Math.min(1, Math.max(0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / len2)) : 0;
+    best = Math.min(best, Math.hypot(p[0] - ax - s * dx, p[1] - ay - s * dy));
+  }
+  return best;
+}
+
+// Mulberry32: a small seeded generator, so the same seed gives the same roadside everywhere.
+function seededRandom(seed) {
+  let a = Number(BigInt.asUintN(32, BigInt(seed)));
+  return () => {
+    a = (a + 0x6d2b79f5) >>> 0;
+    let t = a;
+    t = Math.imul(t ^ (t >>> 15), t | 1);
+    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
+    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
+  };
+}
+
+// ---------------------------------------------------------------------------------------
+// The static street, from a world message.
+
+class Street {
+  constructor(world) {
+    this.group = new THREE.Group();
+    this.lanes = world.lanes.map((lane) => ({ ...lane, centreline: cleanPolyline(lane.centreline) }));
+    this.roadside = { trees: 0, posts: 0 };
+    this.addGround(world);
+    this.addLanes();
+    this.addCrossing(world.crossing);
+    this.addMarkings(world.markings || []);
+    this.addKerbsAndPavement(world.kerbs || [], world.pavement_width || 0, world);
+  }
+
+  onRoad(p, margin) {
+    return this.lanes.some((lane) => distanceToPolyline(p, lane.centreline) < lane.width / 2 + margin);
+  }
+
+  addGround(world) {
+    const xs = [], ys = [];
+    for (const lane of this.lanes) for (const [x, y] of lane.centreline) { xs.push(x); ys.push(y); }
+    const far = (world.display && world.display.far) || 1000;
+    const cx = xs.length ? (Math.min(...xs) + Math.max(...xs)) / 2 : 0;
+    const cy = ys.length ? (Math.min(...ys) + Math.max(...ys)) / 2 : 0;
+    const span = (xs.length ? Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys)) : 0) + 2 * far;
+    const ground = new THREE.Mesh(new THREE.PlaneGeometry(span, span), unlit(PALETTE.grass));
+    ground.position.set(cx, cy, -GROUND_DEPTH);
+    this.group.add(ground);
+  }
+
+  addLanes() {
+    const positions = [];
+    for (const lane of this.lanes) {
+      let left = lane.left, right = lane.right;
+      if (!left || !right || left.length !== right.length || left.length < 2) {
+        left = offsetPolyline(lane.centreline, lane.width / 2);
+        right = offsetPolyline(lane.centreline, -lane.width / 2);
+      }
+      addStrip(positions, at(left, 0), at(right, 0));
+    }
+    if (positions.length) this.group.add(meshOf(positions, decal(PALETTE.road, 1)));
+  }
+
+  addCrossing(crossing) {
+    if (!crossing) return;
+    const { start, heading, length, width } = crossing;
+    const ux = Math.cos(heading), uy = Math.sin(heading);
+    const line = [start, [start[0] + length * ux, start[1] + length * uy]];
+    const positions = [];
+    addStrip(positions, at(offsetPolyline(line, width / 2), 0), at(offsetPolyline(line, -width / 2), 0));
+    this.group.add(meshOf(positions, decal(PALETTE.crossing, 2)));
+    this.crossingLine = { start, ux, uy, halfWidth: width / 2 };
+  }
+
+  besideRiderPath(p, margin) {
+    const c = this.crossingLine;
+    if (!c) return false;
+    // Distance from the (infinite) line of the rider's path: the approach and the crossing.
+    const lateral = Math.abs(-(p[0] - c.start[0]) * c.uy + (p[1] - c.start[1]) * c.ux);
+    return lateral < c.halfWidth + PATH_CLEARANCE + margin;
+  }
+
+  addMarkings(markings) {
+    const positions = [];
+    for (const marking of markings) {
+      const half = (marking.width || 0.12) / 2;
+      const pieces = [];
+      if (marking.style === "dashed") {
+        for (let i = 0; i + 1 < marking.points.length; i += 2) pieces.push([marking.points[i], marking.points[i + 1]]);
+      } else {
+        pieces.push(cleanPolyline(marking.points));
+      }
+      for (const piece of pieces) {
+        if (piece.length < 2) continue;
+        addStrip(positions, at(offsetPolyline(piece, half), 0), at(offsetPolyline(piece, -half), 0));
+      }
+    }
+    if (positions.length) this.group.add(meshOf(positions, decal(PALETTE.marking, 3)));
+  }
+
+  addKerbsAndPavement(kerbs, pavementWidth, world) {
+    const kerbTops = [], kerbFaces = [], pavements = [];
+    const random = seededRandom(world.roadside_seed || 0);
+    const trees = [], posts = [];
+    for (const kerb of kerbs) {
+      const points = cleanPolyline(kerb.points);
+      if (points.length < 2) continue;
+      const h = kerb.height || 0;
+      const side = this.outwardSide(points);
+      const edge = at(points, 0);
+      const stoneOuter = offsetPolyline(points, side * KERB_STONE_WIDTH);
+      addStrip(kerbFaces, edge, at(points, h));
+      addStrip(kerbTops, at(points, h), at(stoneOuter, h));
+      if (pavementWidth > KERB_STONE_WIDTH) {
+        const outer = offsetPolyline(points, side * pavementWidth);
+        addStrip(pavements, at(stoneOuter, h), at(outer, h));
+        addStrip(pavements, at(outer, h), at(outer, -GROUND_DEPTH));
+      }
+      this.placeRoadside(points, side, pavementWidth, random, trees, posts);
+    }
+    const kerbMaterial = new THREE.MeshLambertMaterial({ color: srgb(KERB_COLOUR), side: THREE.DoubleSide });
+    if (kerbTops.length) this.group.add(meshOf(kerbTops, kerbMaterial), meshOf(kerbFaces, kerbMaterial));
+    if (pavements.length) this.group.add(meshOf(pavements, unlit(PALETTE.pavement)));
+    this.addTrees(trees);
+    this.addPosts(posts);
+  }
+
+  outwardSide(points) {
+    // +1 when the pavement lies to the left of the kerb's direction, −1 to the right: the side
+    // where a point just off the kerb is on no lane.
+    const i = Math.floor((points.length - 1) / 2);
+    const mid = [(points[i][0] + points[i + 1][0]) / 2, (points[i][1] + points[i + 1][1]) / 2];
+    const [left] = offsetPolyline([points[i], points[i + 1]], 0.5);
+    const probe = [left[0] + mid[0] - points[i][0], left[1] + mid[1] - points[i][1]];
+    return this.onRoad(probe, -0.25) ? -1 : 1;
+  }
+
+  placeRoadside(points, side, pavementWidth, random, trees, posts) {
+    const between = (range) => range[0] + random() * (range[1] - range[0]);
+    const segments = [];
+    let total = 0;
+    for (let i = 0; i + 1 < points.length; i++) {
+      const len = Math.hypot(points[i + 1][0] - points[i][0], points[i + 1][1] - points[i][1]);
+      segments.push({ a: points[i], b: points[i + 1], from: total, len });
+      total += len;
+    }
+    const pointAt = (s, offset) => {
+      const seg = segments.find((g) => s <= g.from + g.len) || segments[segments.length - 1];
+      const f = seg.len > 0 ? (s - seg.from) / seg.len : 0;
+      const ux = (seg.b[0] - seg.a[0]) / (seg.len || 1), uy = (seg.b[1] - seg.a[1]) / (seg.len || 1);
+      return [seg.a[0] + f * (seg.b[0] - seg.a[0]) - side * offset * uy,
+              seg.a[1] + f * (seg.b[1] - seg.a[1]) + side * offset * ux];
+    };
+    for (let s = between([0, TREE_SPACING[1]]); s < total; s += between(TREE_SPACING)) {
+      const height = between(TREE_HEIGHT);
+      const crown = 0.22 * height;
+      const p = pointAt(s, pavementWidth + crown + between(TREE_SETBACK));
+      if (!this.onRoad(p, crown + 0.5) && !this.besideRiderPath(p, crown)) trees.push({ p, height, crown });
+    }
+    for (let s = POST_SPACING / 2; s < total; s += POST_SPACING) {
+      const p = pointAt(s, Math.max(KERB_STONE_WIDTH + 0.3, pavementWidth - 0.4));
+      if (!this.onRoad(p, 0.3) && !this.besideRiderPath(p, 0.2)) posts.push(p);
+    }
+  }
+
+  addTrees(trees) {
+    this.roadside.trees = trees.length;
+    if (!trees.length) return;
+    const trunkGeometry = new THREE.CylinderGeometry(0.12, 0.18, 1, 8).rotateX(Math.PI / 2).translate(0, 0, 0.5);
+    const crownGeometry = new THREE.IcosahedronGeometry(1, 1);
+    const trunks = new THREE.InstancedMesh(trunkGeometry, new THREE.MeshLambertMaterial({ color: srgb(TRUNK_COLOUR) }), trees.length);
+    const crowns = new THREE.InstancedMesh(crownGeometry, new THREE.MeshLambertMaterial({ color: srgb(CROWN_COLOUR), flatShading: true }), trees.length);
+    const m = new THREE.Matrix4();
+    trees.forEach(({ p, height, crown }, i) => {
+      const trunkHeight = height - crown;
+      trunks.setMatrixAt(i, m.makeScale(1, 1, trunkHeight).setPosition(p[0], p[1], 0));
+      crowns.setMatrixAt(i, m.makeScale(crown, crown, crown * 1.2).setPosition(p[0], p[1], trunkHeight + 0.6 * crown));
+    });
+    this.group.add(trunks, crowns);
+  }
+
+  addPosts(posts) {
+    this.roadside.posts = posts.length;
+    if (!posts.length) return;
+    const geometry = new THREE.CylinderGeometry(0.05, 0.07, POST_HEIGHT, 6).rotateX(Math.PI / 2).translate(0, 0, POST_HEIGHT / 2);
+    const mesh = new THREE.InstancedMesh(geometry, new THREE.MeshLambertMaterial({ color: srgb(POST_COLOUR) }), posts.length);
+    const m = new THREE.Matrix4();
+    posts.forEach((p, i) => mesh.setMatrixAt(i, m.makeTranslation(p[0], p[1], 0)));
+    this.group.add(mesh);
+  }
+
+  dispose() {
+    this.group.traverse((o) => {
+      if (o.geometry) o.geometry.dispose();
+      if (o.material) o.material.dispose();
+    });
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// Vehicles: a body in the type's exact colour, dark wheels, white front and red rear lights.
+
+const unitBox = new THREE.BoxGeometry(1, 1, 1);
+const unitWheel = new THREE.CylinderGeometry(1, 1, 1, 16); // axis along y, as an axle
+const unitLight = new THREE.PlaneGeometry(1, 1).rotateY(Math.PI / 2); // faces +x
+const wheelMaterial = unlit(WHEEL_COLOUR);
+const frontLightMaterial = unlit(FRONT_LIGHT_COLOUR);
+const rearLightMaterial = unlit(REAR_LIGHT_COLOUR);
+
+class Vehicles {
+  constructor(scene) {
+    this.scene = scene;
+    this.byId = new Map();
+    this.bodyMaterials = new Map();
+    this.types = {};
+  }
+
+  setTypes(types) {
+    for (const material of this.bodyMaterials.values()) material.dispose();
+    this.bodyMaterials.clear();
+    this.types = types || {};
+    this.clear();
+  }
+
+  bodyMaterial(type) {
+    if (!this.bodyMaterials.has(type)) {
+      const colour = (this.types[type] && this.types[type].colour) || UNKNOWN_VEHICLE_COLOUR;
+      this.bodyMaterials.set(type, new THREE.MeshBasicMaterial({ color: srgb(colour) }));
+    }
+    return this.bodyMaterials.get(type);
+  }
+
+  model(type, length, width) {
+    const height = (this.types[type] && this.types[type].height) || 1.5;
+    const group = new THREE.Group();
+    // The body spans from the wheels' centres up to the type's height.
+    const wheelRadius = Math.min(0.45, Math.max(0.25, 0.2 * height));
+    const body = new THREE.Mesh(unitBox, this.bodyMaterial(type));
+    body.scale.set(length, width, height - wheelRadius);
+    body.position.z = wheelRadius + (height - wheelRadius) / 2;
+    group.add(body);
+    const axle = Math.max(0, length / 2 - 1.6 * wheelRadius);
+    for (const x of [-axle, axle]) {
+      for (const y of [-1, 1]) {
+        const wheel = new THREE.Mesh(unitWheel, wheelMaterial);
+        wheel.scale.set(wheelRadius, 0.25, wheelRadius);
+        wheel.position.set(x, y * (width / 2 - 0.1), wheelRadius);
+        group.add(wheel);
+      }
+    }
+    const lightZ = wheelRadius + 0.35 * (height - wheelRadius);
+    for (const y of [-1, 1]) {
+      for (const [x, material] of [[length / 2 + 0.01, frontLightMaterial], [-length / 2 - 0.01, rearLightMaterial]]) {
+        const light = new THREE.Mesh(unitLight, material);
+        light.scale.set(1, Math.min(0.3, width / 6), 0.15);
+        light.position.set(x, y * (width / 2 - Math.min(0.3, width / 6)), lightZ);
+        group.add(light);
+      }
+    }
+    group.userData = { type, length, width };
+    return group;
+  }
+
+  // rows: [[id, type, x, y, z, heading, speed, length, width], ...] at their drawn poses.
+  show(rows) {
+    const seen = new Set();
+    for (const [id, type, x, y, z, heading, , length, width] of rows) {
+      seen.add(id);
+      let group = this.byId.get(id);
+      if (group && (group.userData.type !== type || group.userData.length !== length || group.userData.width !== width)) {
+        this.scene.remove(group);
+        group = undefined;
+      }
+      if (!group) {
+        group = this.model(type, length, width);
+        this.byId.set(id, group);
+        this.scene.add(group);
+      }
+      group.position.set(x, y, z);
+      group.rotation.set(0, 0, heading);
+    }
+    for (const [id, group] of this.byId) {
+      if (!seen.has(id)) {
+        this.scene.remove(group);
+        this.byId.delete(id);
+      }
+    }
+  }
+
+  clear() {
+    this.show([]);
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// Motion: the newest frame, carried forward along the motion since the frame before it.
+
+function wrapAngle(a) {
+  return Math.atan2(Math.sin(a), Math.cos(a));
+}
+
+function extrapolate(newest, previous, dt) {
+  // The pose `dt` seconds after `newest`; vehicles move at their own speed and heading.
+  const eye = newest.eye.slice();
+  const rider = newest.rider.slice();
+  if (previous && newest.t > previous.t && dt > 0) {
+    const span = newest.t - previous.t;
+    for (let i = 0; i < 3; i++) eye[i] += ((newest.eye[i] - previous.eye[i]) / span) * dt;
+    rider[3] += (wrapAngle(newest.rider[3] - previous.rider[3]) / span) * dt;
+    rider[4] += ((newest.rider[4] - previous.rider[4]) / span) * dt;
+  }
+  const vehicles = newest.vehicles.map((row) => {
+    const [id, type, x, y, z, heading, speed, length, width] = row;
+    const d = dt > 0 ? speed * dt : 0;
+    return [id, type, x + d * Math.cos(heading), y + d * Math.sin(heading), z, heading, speed, length, width];
+  });
+  return { eye, heading: rider[3], lean: rider[4], vehicles };
+}
+
+// ---------------------------------------------------------------------------------------
+// The view.
+
+const params = new URLSearchParams(location.search);
+const screenName = params.get("screen") || "centre";
+const statusOverlay = document.getElementById("status");
+
+const renderer = new THREE.WebGLRenderer({ antialias: true });
+renderer.setPixelRatio(window.devicePixelRatio);
+renderer.setSize(window.innerWidth, window.innerHeight);
+document.body.appendChild(renderer.domElement);
+
+const scene = new THREE.Scene();
+scene.background = srgb(PALETTE.sky);
+// Neutral light for the few lit things (kerbs, trees, posts), so that they keep their colour.
+scene.add(new THREE.HemisphereLight(0xffffff, 0x9a9a9a, 1.6));
+const sun = new THREE.DirectionalLight(0xffffff, 1.8);
+sun.position.set(-0.4, -0.6, 1.0);
+scene.add(sun);
+
+const camera = new THREE.PerspectiveCamera(60, 1, 0.1, 1000);
+camera.up.set(0, 0, 1);
+const vehicles = new Vehicles(scene);
+
+const view = {
+  connected: false,
+  protocolVersion: null,
+  world: null,
+  street: null,
+  frames: [], // the newest last; at most two
+  newestArrivalMs: 0,
+  framesReceived: 0,
+  lastSeq: null,
+  drawn: null, // the newest frame shown in the last render
+  reportedSeq: null,
+  paused: false,
+  pausedAtMs: 0,
+  camera: { position: [0, 0, 0], heading: 0, lean: 0 },
+  drawnVehicles: [],
+  probes: [], // [{rttMs, offsetNs}]
+  socket: null,
+  error: null,
+};
+
+function display() {
+  return (view.world && view.world.display) || {};
+}
+
+function fitCamera() {
+  const aspect = window.innerWidth / window.innerHeight;
+  const hfov = THREE.MathUtils.degToRad(display().hfov_deg || 90);
+  camera.aspect = aspect;
+  camera.fov = THREE.MathUtils.radToDeg(2 * Math.atan(Math.tan(hfov / 2) / aspect));
+  camera.near = display().near || 0.1;
+  camera.far = display().far || 1000;
+  camera.updateProjectionMatrix();
+}
+
+window.addEventListener("resize", () => {
+  renderer.setSize(window.innerWidth, window.innerHeight);
+  fitCamera();
+});
+fitCamera();
+
+function setStatus(text) {
+  statusOverlay.textContent = text;
+  statusOverlay.hidden = !text;
+}
+
+function setWorld(world) {
+  if (view.street) {
+    scene.remove(view.street.group);
+    view.street.dispose();
+  }
+  view.world = world;
+  view.frames = [];
+  view.drawn = null;
+  view.reportedSeq = null;
+  vehicles.setTypes(world ? world.vehicle_types : {});
+  view.street = world ? new Street(world) : null;
+  if (view.street) scene.add(view.street.group);
+  fitCamera();
+  setStatus(world ? "" : "waiting for the trial");
+}
+
+// -- the clock handshake ------------------------------------------------------------------
+
+function probeClock() {
+  send({ type: "ping", t0: performance.now() });
+}
+
+function clockOffsetNs() {
+  // server clock [ns] − this page's clock [ns], from the best recent probe.
+  let best = null;
+  for (const probe of view.probes) if (!best || probe.rttMs < best.rttMs) best = probe;
+  return best ? best.offsetNs : null;
+}
+
+function onPong(message) {
+  const t3 = performance.now();
+  const t0 = message.t0;
+  view.probes.push({ rttMs: t3 - t0, offsetNs: message.server_ns - ((t0 + t3) / 2) * 1e6 });
+  if (view.probes.length > CLOCK_PROBE_WINDOW) view.probes.shift();
+  view.probesAnswered += 1;
+  if (view.probesAnswered < CLOCK_PROBES_AT_CONNECT) probeClock();
+}
+
+// -- the connection -----------------------------------------------------------------------
+
+function send(message) {
+  if (view.socket && view.socket.readyState === WebSocket.OPEN) view.socket.send(JSON.stringify(message));
+}
+
+function connect() {
+  const socket = new WebSocket(`ws://${location.host}/scene`);
+  view.socket = socket;
+  let probeTimer = null;
+  socket.addEventListener("open", () => {
+    send({ type: "subscribe", protocol: PROTOCOL, version: VERSION, screen: screenName });
+  });
+  socket.addEventListener("message", (event) => {
+    const message = JSON.parse(event.data);
+    switch (message.type) {
+      case "hello":
+        view.connected = true;
+        view.protocolVersion = message.version;
+        view.probes = [];
+        view.probesAnswered = 0;
+        probeClock();
+        probeTimer = setInterval(probeClock, CLOCK_PROBE_PERIOD_MS);
+        break;
+      case "pong":
+        onPong(message);
+        break;
+      case "world":
+        setWorld(message);
+        break;
+      case "frame":
+        takeFrame(message);
+        break;
+      case "end":
+        setWorld(null);
+        break;
+      case "error":
+        view.error = message;
+        setStatus(message.message);
+        console.error(`bikesim: ${message.message}`);
+        break;
+    }
+  });
+  socket.addEventListener("close", (event) => {
+    view.connected = false;
+    clearInterval(probeTimer);
+    if (event.code === 4001 || event.code === 4002) return; // refused: retrying cannot help
+    if (!view.world) setStatus("waiting for bikesim");
+    setTimeout(connect, RECONNECT_MS);
+  });
+}
+
+function takeFrame(frame) {
+  if (view.paused) return;
+  view.framesReceived += 1;
+  view.lastSeq = frame.seq;
+  view.frames.push(frame);
+  if (view.frames.length > 2) view.frames.shift();
+  view.newestArrivalMs = performance.now();
+}
+
+// -- drawing ------------------------------------------------------------------------------
+
+function pointCamera(pose) {
+  const [x, y, z] = pose.eye;
+  camera.position.set(x, y, z);
+  camera.up.set(0, 0, 1);
+  camera.lookAt(x + Math.cos(pose.heading), y + Math.sin(pose.heading), z);
+  // Roll about the line of sight. The camera looks along its −z, so a positive rotation about
+  // its z rolls it to the rider's left: a lean to the right is the negative rotation.
+  camera.rotateZ(-pose.lean);
+  view.camera = { position: [x, y, z], heading: pose.heading, lean: pose.lean };
+}
+
+function reportDrawn(presentedMs) {
+  // The frame drawn in the previous animation frame reached the screen by this one.
+  const frame = view.drawn;
+  if (!frame || frame.seq === view.reportedSeq) return;
+  const offset = clockOffsetNs();
+  if (offset === null) return;
+  view.reportedSeq = frame.seq;
+  send({ type: "drawn", seq: frame.seq, tick: frame.tick, mono_ns: frame.mono_ns,
+         drawn_ns: Math.round(presentedMs * 1e6 + offset) });
+}
+
+function render(timestampMs) {
+  reportDrawn(timestampMs);
+  const newest = view.frames[view.frames.length - 1];
+  if (newest) {
+    const cap = display().max_extrapolation_s ?? DEFAULT_MAX_EXTRAPOLATION_S;
+    const now = view.paused ? view.pausedAtMs : performance.now();
+    const dt = Math.min(cap, Math.max(0, (now - view.newestArrivalMs) / 1000));
+    const pose = extrapolate(newest, view.frames[view.frames.length - 2], dt);
+    pointCamera(pose);
+    vehicles.show(pose.vehicles);
+    view.drawnVehicles = pose.vehicles.map(([id, , x, y, z, heading]) => [id, x, y, z, heading]);
+    view.drawn = newest;
+  }
+  renderer.render(scene, camera);
+}
+
+renderer.setAnimationLoop(render);
+connect();
+
+// -- what tests and the replay see --------------------------------------------------------
+
+window.bikesimView = {
+  state() {
+    const drawn = view.drawn;
+    return {
+      screen: screenName,
+      connected: view.connected,
+      protocol_version: view.protocolVersion,
+      world_received: view.world !== null,
+      trial: view.world ? view.world.trial : null,
+      frames_received: view.framesReceived,
+      last_seq: view.lastSeq,
+      drawn_seq: drawn ? drawn.seq : null,
+      t: drawn ? drawn.t : null,
+      phase: drawn ? drawn.phase : null,
+      vehicles: vehicles.byId.size,
+      roadside: view.street ? { ...view.street.roadside } : { trees: 0, posts: 0 },
+      camera: {
+        ...view.camera,
+        hfov_deg: display().hfov_deg || 90,
+        vfov_deg: camera.fov,
+        aspect: camera.aspect,
+        near: camera.near,
+        far: camera.far,
+      },
+      drawn_vehicles: view.drawnVehicles,
+      clock_offset_ns: clockOffsetNs(),
+      palette: PALETTE,
+      paused: view.paused,
+      error: view.error,
+    };
+  },
+  pause() {
+    if (!view.paused) {
+      view.paused = true;
+      view.pausedAtMs = performance.now();
+    }
+  },
+  resume() {
+    if (view.paused) {
+      // Carry on from the frame shown, as if it had just arrived.
+      view.newestArrivalMs += performance.now() - view.pausedAtMs;
+      view.paused = false;
+    }
+  },
+};
