@@ -1,0 +1,239 @@
+"""The built-in view in a real browser (Debian's Chromium, software WebGL) against the real view
+server: it builds the street from the world message, draws each frame from the participant's
+eye with the camera the world describes, and reports what it drew on the server's clock."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from tests.display.browser import VIEWPORT, BrowserPage, chromium, open_page
+from tests.display.scene_server import (
+    EYE_HEIGHT,
+    RED_CAR,
+    VEHICLE_TYPES,
+    SceneServer,
+    frame,
+    running_server,
+    street_world,
+    vehicle,
+)
+
+__all__ = ["chromium", "open_page"]  # the fixtures this module uses
+
+WIDTH, HEIGHT = VIEWPORT["width"], VIEWPORT["height"]
+COLOUR_TOLERANCE = 3  # per 8-bit channel
+# The rider in the eastbound lane, 20 m behind the crossing, looking east along the street.
+EYE = (-20.0, -1.75, EYE_HEIGHT)
+CAR_LENGTH = VEHICLE_TYPES["car"]["length"]
+CAR_WIDTH = VEHICLE_TYPES["car"]["width"]
+CAR_HEIGHT = VEHICLE_TYPES["car"]["height"]
+
+
+class View:
+    """The page and the server it draws from, with the frames sent so far."""
+
+    def __init__(self, server: SceneServer, page: BrowserPage) -> None:
+        self.server = server
+        self.page = page
+        self.seq = 0
+
+    def state(self) -> dict[str, Any]:
+        state: dict[str, Any] = self.page.evaluate("window.bikesimView.state()")
+        return state
+
+    def send(self, **pose: Any) -> dict[str, Any]:
+        sent = frame(self.seq, **pose)
+        self.server.send_frame(sent)
+        self.seq += 1
+        return sent
+
+    def show(self, **pose: Any) -> None:
+        """Send the pose twice (so it is standing still: nothing to extrapolate) and wait until
+        the page has drawn it."""
+        self.send(**pose)
+        last = self.send(**pose)["seq"]
+        self.page.page.wait_for_function(f"window.bikesimView.state().drawn_seq === {last}")
+        self.next_animation_frames()
+
+    def next_animation_frames(self) -> None:
+        self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+
+
+@pytest.fixture
+def start_view(tmp_path: Path, open_page: Callable[[str], BrowserPage]
+               ) -> Iterator[Callable[[dict[str, Any]], View]]:
+    """A server with a trial under way and a page that joined it."""
+    with running_server(tmp_path / "server.log") as server:
+        def start(world: dict[str, Any]) -> View:
+            server.send_loop_message(world)
+            page = open_page(f"{server.base_url}/view?screen=centre")
+            page.page.wait_for_function(
+                "window.bikesimView && window.bikesimView.state().world_received")
+            return View(server, page)
+
+        yield start
+
+
+def near(image: NDArray[np.uint8], colour: tuple[int, int, int] | list[int]) -> NDArray[np.bool_]:
+    difference = np.abs(image.astype(int) - np.array(colour, dtype=int))
+    result: NDArray[np.bool_] = (difference <= COLOUR_TOLERANCE).all(axis=-1)
+    return result
+
+
+def project(state: dict[str, Any], point: tuple[float, float, float]) -> tuple[float, float]:
+    """Where a pinhole camera at the eye, looking along +x with no lean, puts a world point:
+    (column, row) in pixels. The vertical field of view follows from the horizontal one and
+    the window's aspect, vfov = 2·atan(tan(hfov/2) / aspect)."""
+    x, y, z = (p - e for p, e in zip(point, EYE, strict=True))
+    hfov = math.radians(state["camera"]["hfov_deg"])
+    vfov = 2 * math.atan(math.tan(hfov / 2) / (WIDTH / HEIGHT))
+    column = WIDTH / 2 - (y / x) * (WIDTH / 2) / math.tan(hfov / 2)
+    row = HEIGHT / 2 - (z / x) * (HEIGHT / 2) / math.tan(vfov / 2)
+    return column, row
+
+
+def test_the_page_draws_the_street_with_no_console_errors(
+        start_view: Callable[[dict[str, Any]], View]) -> None:
+    world = street_world()
+    view = start_view(world)
+    view.show(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75)])
+    state = view.state()
+    assert state["connected"] and state["protocol_version"] == 1
+    assert state["trial"] == world["trial"]
+    assert state["vehicles"] == 1
+    assert state["roadside"]["trees"] > 0 and state["roadside"]["posts"] > 0
+    camera = state["camera"]
+    assert camera["position"] == list(EYE) and camera["heading"] == 0 and camera["lean"] == 0
+    assert camera["aspect"] == pytest.approx(WIDTH / HEIGHT)
+    assert camera["vfov_deg"] == pytest.approx(math.degrees(
+        2 * math.atan(math.tan(math.radians(world["display"]["hfov_deg"] / 2)) / (WIDTH / HEIGHT))))
+    assert (camera["near"], camera["far"]) == (world["display"]["near"], world["display"]["far"])
+
+    image = view.page.screenshot(Path("/tmp/view-street.png"))
+    assert image.shape == (HEIGHT, WIDTH, 3)
+    assert image.std() > 20
+    palette = state["palette"]
+    for surface in ("sky", "road", "grass", "pavement", "marking"):
+        assert near(image, palette[surface]).mean() > 0.002, surface
+    # The sky above the horizon (the eye row), the road below it in the middle.
+    assert near(image[: HEIGHT // 4], palette["sky"]).mean() > 0.9
+    assert near(image[-HEIGHT // 8:, WIDTH // 2 - 40: WIDTH // 2 + 40], palette["road"]).mean() > 0.5
+    assert view.page.errors == [] and view.page.warnings == []
+
+
+def test_a_car_ahead_shows_its_colour_where_the_camera_projects_it_and_none_when_behind(
+        start_view: Callable[[dict[str, Any]], View]) -> None:
+    view = start_view(street_world())
+    car_x = 0.0
+    view.show(eye=EYE, vehicles=[vehicle("c1", "car", car_x, -1.75)])
+    state = view.state()
+    assert state["drawn_vehicles"] == [["c1", car_x, -1.75, 0, 0]]
+    image = view.page.screenshot(Path("/tmp/view-car-ahead.png"))
+    red = near(image, RED_CAR)
+    rear = car_x - CAR_LENGTH / 2
+    # The middle of the rear face, three quarters of the way up (above the wheels and lights).
+    column, row = project(state, (rear, -1.75, 0.75 * CAR_HEIGHT))
+    c, r = round(column), round(row)
+    assert red[r - 2: r + 3, c - 2: c + 3].all()
+    # Its top edge and its sides are where the car's height and width put them.
+    _, top = project(state, (rear, -1.75, CAR_HEIGHT))
+    assert red[round(top) + 2, c] and not red[round(top) - 2, c]
+    for side in (-1, 1):
+        edge, _ = project(state, (rear, -1.75 + side * CAR_WIDTH / 2, 0.75 * CAR_HEIGHT))
+        inwards = 1 if edge < column else -1
+        assert red[r, round(edge) + 2 * inwards] and not red[r, round(edge) - 2 * inwards]
+
+    view.show(eye=EYE, vehicles=[vehicle("c1", "car", EYE[0] - 20.0, -1.75)])
+    assert view.state()["vehicles"] == 1
+    behind = view.page.screenshot(Path("/tmp/view-car-behind.png"))
+    assert not near(behind, RED_CAR).any()
+    assert view.page.errors == []
+
+
+def _sky_line(image: NDArray[np.uint8], sky: list[int], column: int) -> int:
+    """The first row from the top in ``column`` that is not sky."""
+    return int(np.argmin(near(image[:, column], sky)))
+
+
+@pytest.mark.parametrize("lean", [0.0, 0.2, -0.2])
+def test_a_lean_to_the_right_rolls_the_horizon_so_that_its_right_end_rises(
+        start_view: Callable[[dict[str, Any]], View], lean: float) -> None:
+    """Rolling a pinhole camera by φ about its line of sight turns the picture by φ about its
+    centre, so the horizon's slope in pixels is −tan φ (rows count downwards) for a lean to
+    the right. No kerbs, so no roadside objects stand above the horizon."""
+    view = start_view(street_world(kerbs=False))
+    view.show(eye=EYE, lean=lean)
+    assert view.state()["camera"]["lean"] == lean
+    image = view.page.screenshot(Path(f"/tmp/view-lean-{lean:+.1f}.png"))
+    sky = view.state()["palette"]["sky"]
+    left, right = WIDTH // 4, 3 * WIDTH // 4
+    slope = (_sky_line(image, sky, right) - _sky_line(image, sky, left)) / (right - left)
+    assert slope == pytest.approx(-math.tan(lean), abs=0.01)
+
+
+def test_a_paused_view_keeps_its_picture_and_takes_frames_again_when_resumed(
+        start_view: Callable[[dict[str, Any]], View]) -> None:
+    view = start_view(street_world())
+    view.show(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75)])
+    before = view.page.screenshot()
+    shown = view.state()["drawn_seq"]
+    view.page.evaluate("window.bikesimView.pause()")
+    relayed = view.server.reports("server", 2.0)[-1]["frames_relayed"]
+    for _ in range(10):
+        view.send(eye=EYE, vehicles=[vehicle("c1", "car", -10.0, -1.75)])
+        time.sleep(0.02)
+    # The frames reached the page (the server relayed them), and it drew none of them.
+    reports = view.server.reports("server", 3.0, until=3)
+    assert reports[-1]["frames_relayed"] >= relayed + 10
+    view.next_animation_frames()
+    state = view.state()
+    assert state["paused"] and state["drawn_seq"] == shown
+    assert (view.page.screenshot() == before).all()
+
+    view.page.evaluate("window.bikesimView.resume()")
+    view.show(eye=EYE, vehicles=[vehicle("c1", "car", -10.0, -1.75)])
+    after = view.page.screenshot()
+    assert near(after, RED_CAR).sum() > 2 * near(before, RED_CAR).sum()  # nearer, so larger
+
+
+def test_the_page_reports_each_drawn_frame_on_the_servers_clock(
+        start_view: Callable[[dict[str, Any]], View]) -> None:
+    view = start_view(street_world())
+    sent = {}
+    for _ in range(20):
+        message = view.send(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=8.0)])
+        sent[message["seq"]] = message
+        time.sleep(0.03)
+    drawn = view.server.reports("drawn", 5.0, until=5)
+    assert len(drawn) >= 5
+    for report in drawn:
+        original = sent[report["seq"]]
+        assert report["screen"] == "centre"
+        assert (report["tick"], report["mono_ns"]) == (original["tick"], original["mono_ns"])
+        assert 0 < report["drawn_ns"] - report["mono_ns"] < 1_000_000_000
+    assert view.page.errors == []
+
+
+def test_vehicles_that_leave_the_stream_are_removed_and_an_end_brings_the_wait_back(
+        start_view: Callable[[dict[str, Any]], View]) -> None:
+    view = start_view(street_world())
+    view.show(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75), vehicle("v1", "van", 30.0, 1.75)])
+    assert view.state()["vehicles"] == 2
+    view.show(eye=EYE, vehicles=[vehicle("v1", "van", 25.0, 1.75)])
+    state = view.state()
+    assert state["vehicles"] == 1 and [v[0] for v in state["drawn_vehicles"]] == ["v1"]
+    assert view.page.page.locator("#status").is_hidden()
+
+    view.server.send_loop_message({"type": "end", "version": 1, "tick": 99, "outcome": "crossed"})
+    view.page.page.wait_for_function("!window.bikesimView.state().world_received")
+    status = view.page.page.locator("#status")
+    assert status.is_visible() and status.inner_text() == "waiting for the trial"
+    assert view.state()["vehicles"] == 0
