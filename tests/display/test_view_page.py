@@ -5,6 +5,9 @@ eye with the camera the world describes, and reports what it drew on the server'
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -14,6 +17,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
+from tests.conftest import ROOT
 from tests.display.browser import VIEWPORT, BrowserPage, chromium, open_page
 from tests.display.scene_server import (
     EYE_HEIGHT,
@@ -109,6 +113,7 @@ def test_the_page_draws_the_street_with_no_console_errors(
     assert state["connected"] and state["protocol_version"] == 1
     assert state["trial"] == world["trial"]
     assert state["vehicles"] == 1
+    assert state["antialias"] is False  # SwiftShader is a software renderer
     assert state["roadside"]["trees"] > 0 and state["roadside"]["posts"] > 0
     camera = state["camera"]
     assert camera["position"] == list(EYE) and camera["heading"] == 0 and camera["lean"] == 0
@@ -186,13 +191,15 @@ def test_a_paused_view_keeps_its_picture_and_takes_frames_again_when_resumed(
     before = view.page.screenshot()
     shown = view.state()["drawn_seq"]
     view.page.evaluate("window.bikesimView.pause()")
-    relayed = view.server.reports("server", 2.0)[-1]["frames_relayed"]
+    shown_relayed = relayed = view.server.reports("server", 2.0)[-1]["frames_relayed"]
     for _ in range(10):
         view.send(eye=EYE, vehicles=[vehicle("c1", "car", -10.0, -1.75)])
         time.sleep(0.02)
     # The frames reached the page (the server relayed them), and it drew none of them.
-    reports = view.server.reports("server", 3.0, until=3)
-    assert reports[-1]["frames_relayed"] >= relayed + 10
+    deadline = time.monotonic() + 5.0
+    while relayed < shown_relayed + 10 and time.monotonic() < deadline:
+        relayed = max(r["frames_relayed"] for r in view.server.reports("server", 1.5))
+    assert relayed >= shown_relayed + 10
     view.next_animation_frames()
     state = view.state()
     assert state["paused"] and state["drawn_seq"] == shown
@@ -237,3 +244,19 @@ def test_vehicles_that_leave_the_stream_are_removed_and_an_end_brings_the_wait_b
     status = view.page.page.locator("#status")
     assert status.is_visible() and status.inner_text() == "waiting for the trial"
     assert view.state()["vehicles"] == 0
+
+
+@pytest.mark.parametrize(("ci", "outcome"), [(None, "1 skipped"), ("true", "1 error")])
+def test_without_the_browser_the_page_tests_skip_but_under_ci_they_fail(
+        ci: str | None, outcome: str) -> None:
+    env = {k: v for k, v in os.environ.items() if k != "CI"}
+    env["BIKESIM_CHROMIUM"] = "/nonexistent/chromium"
+    if ci is not None:
+        env["CI"] = ci
+    done = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+         f"{__file__}::test_the_page_draws_the_street_with_no_console_errors"],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=120, check=False)
+    assert outcome in done.stdout, done.stdout
+    assert (done.returncode == 0) == (ci is None)
+    assert "no Chromium at /nonexistent/chromium" in done.stdout

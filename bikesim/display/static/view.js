@@ -463,7 +463,19 @@ const params = new URLSearchParams(location.search);
 const screenName = params.get("screen") || "centre";
 const statusOverlay = document.getElementById("status");
 
-const renderer = new THREE.WebGLRenderer({ antialias: true });
+// Multisampling costs a software renderer (SwiftShader, llvmpipe) a third of its frame rate,
+// and a GPU next to nothing: it is on unless the renderer is software, or ?antialias=0|1 says.
+function softwareRenderer() {
+  const gl = document.createElement("canvas").getContext("webgl2");
+  if (!gl) return false;
+  const info = gl.getExtension("WEBGL_debug_renderer_info");
+  const name = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+  const lose = gl.getExtension("WEBGL_lose_context");
+  if (lose) lose.loseContext();
+  return /swiftshader|llvmpipe|softpipe|software/i.test(name);
+}
+const antialias = params.has("antialias") ? params.get("antialias") !== "0" : !softwareRenderer();
+const renderer = new THREE.WebGLRenderer({ antialias });
 renderer.setPixelRatio(window.devicePixelRatio);
 renderer.setSize(window.innerWidth, window.innerHeight);
 document.body.appendChild(renderer.domElement);
@@ -674,6 +686,7 @@ window.bikesimView = {
     const drawn = view.drawn;
     return {
       screen: screenName,
+      antialias,
       connected: view.connected,
       protocol_version: view.protocolVersion,
       world_received: view.world !== null,
