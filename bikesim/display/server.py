@@ -231,14 +231,13 @@ class ViewServer:
 
     def loop_message(self, line: bytes) -> None:
         """One stdin line: a world (kept for late joiners) or an end (which clears it)."""
+        message = _json_object(line)
+        if message is None:
+            if line.strip():
+                log(f"stdin: not a JSON object, ignored: {line[:80]!r}")
+            return
         text = line.decode("utf-8").strip()
-        if not text:
-            return
-        try:
-            kind = orjson.loads(text).get("type")
-        except (orjson.JSONDecodeError, AttributeError):
-            log(f"stdin: not a JSON object, ignored: {text[:80]!r}")
-            return
+        kind = message.get("type")
         if kind not in ("world", "end"):
             log(f"stdin: a {kind!r} message, ignored; only world and end come this way")
             return

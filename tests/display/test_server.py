@@ -207,3 +207,16 @@ def test_the_end_of_stdin_closes_the_renderers_reports_and_exits_0_within_2_s(
     final = server.reports("server", 2.0)
     assert final and final[-1]["frames_received"] == 1
     assert server.process.stdout is not None and server.process.stdout.read() == b""
+
+
+def test_a_stdin_line_that_is_no_world_or_end_is_logged_and_the_relay_goes_on(
+        server: SceneServer, tmp_path: Path) -> None:
+    assert server.process.stdin is not None
+    with subscribe(server) as client:
+        server.process.stdin.write(b"not json\n\xff\xfe\n" + orjson.dumps({"type": "frame"}) + b"\n")
+        server.process.stdin.flush()
+        world = street_world()
+        server.send_loop_message(world)
+        assert receive(client) == world
+    log = (tmp_path / "server.log").read_text().splitlines()
+    assert len(log) == 3 and all(line.startswith("bikesim view server: stdin: ") for line in log)

@@ -260,3 +260,23 @@ def test_without_the_browser_the_page_tests_skip_but_under_ci_they_fail(
     assert outcome in done.stdout, done.stdout
     assert (done.returncode == 0) == (ci is None)
     assert "no Chromium at /nonexistent/chromium" in done.stdout
+
+
+def test_motion_is_carried_forward_from_the_newest_frame_for_at_most_50_ms(
+        start_view: Callable[[dict[str, Any]], View]) -> None:
+    """With no newer frame, the eye moves on along its last two frames' velocity and each
+    vehicle at its own speed and heading, until 50 ms after the newest frame arrived."""
+    view = start_view(street_world())
+    step, dt, speed = 0.1, 0.016, 10.0  # the eye's 0.1 m per frame, 16 ms apart: 6.25 m/s
+    first = view.send(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=speed)], dt=dt)
+    moved = (EYE[0] + step, EYE[1], EYE[2])
+    last = view.send(eye=moved, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=speed)], dt=dt)
+    view.page.page.wait_for_function(f"window.bikesimView.state().drawn_seq === {last['seq']}")
+    time.sleep(0.3)
+    view.next_animation_frames()
+    state = view.state()
+    cap = 0.05
+    velocity = step / (last["t"] - first["t"])
+    assert state["camera"]["position"][0] == pytest.approx(moved[0] + velocity * cap, abs=1e-9)
+    assert state["camera"]["position"][1:] == pytest.approx(list(moved[1:]))
+    assert state["drawn_vehicles"][0][1] == pytest.approx(speed * cap, abs=1e-9)
