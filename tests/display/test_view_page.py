@@ -280,3 +280,20 @@ def test_motion_is_carried_forward_from_the_newest_frame_for_at_most_50_ms(
     assert state["camera"]["position"][0] == pytest.approx(moved[0] + velocity * cap, abs=1e-9)
     assert state["camera"]["position"][1:] == pytest.approx(list(moved[1:]))
     assert state["drawn_vehicles"][0][1] == pytest.approx(speed * cap, abs=1e-9)
+
+
+def test_from_the_kerb_looking_across_the_near_lane_fills_the_bottom_of_the_view(
+        start_view: Callable[[dict[str, Any]], View]) -> None:
+    """The near lane runs past the eye to both sides. Drawn as a few 200 m triangles, with a
+    corner nearly level with the eye far to the side, SwiftShader lost it and showed the grass
+    beneath; surfaces are drawn in short pieces."""
+    view = start_view(street_world())
+    eye = (6.0, -3.8, EYE_HEIGHT)  # on the pavement, clear of the crossing band (|x| < 1 m)
+    view.show(eye=eye, heading=math.pi / 2)
+    state = view.state()
+    image = view.page.screenshot(Path("/tmp/view-across.png"))
+    # The bottom row sees the road surface eye_z / tan(vfov/2) ahead and as far to either side:
+    # inside the near lane (−3.5 < y < 0), clear of the crossing band and the centre dashes.
+    reach = EYE_HEIGHT / math.tan(math.radians(state["camera"]["vfov_deg"]) / 2)
+    assert -3.5 < eye[1] + reach < -0.2 and eye[0] - reach > 1.0
+    assert near(image[-3:], state["palette"]["road"]).mean() > 0.95

@@ -45,6 +45,7 @@ const UNKNOWN_VEHICLE_COLOUR = [128, 128, 128];
 const KERB_STONE_WIDTH = 0.15;
 const MITER_LIMIT = 4; // a border at a bend moves along the bisector at most this many widths
 const GROUND_DEPTH = 0.03; // the grass lies this far below the road, so they never fight
+const MAX_TRIANGLE_LENGTH = 4; // surfaces are cut into pieces no longer than this
 const TREE_SPACING = [9, 22]; // along a kerb, between one tree and the next
 const TREE_SETBACK = [1.0, 7.0]; // beyond the pavement's outer edge
 const TREE_HEIGHT = [4.5, 8.0];
@@ -112,11 +113,24 @@ function cleanPolyline(points) {
   return kept;
 }
 
-// Triangles between two polylines of the same length, each point [x, y, z].
+function lerp3(p, q, f) {
+  return [p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1]), p[2] + f * (q[2] - p[2])];
+}
+
+// Triangles between two polylines of the same length, each point [x, y, z], cut into pieces
+// at most MAX_TRIANGLE_LENGTH long. A long triangle passing beside the eye has a corner
+// nearly level with it and far to the side, where a software rasteriser loses it.
 function addStrip(positions, a, b) {
   for (let i = 0; i + 1 < a.length; i++) {
-    positions.push(...a[i], ...b[i], ...a[i + 1]);
-    positions.push(...a[i + 1], ...b[i], ...b[i + 1]);
+    const length = Math.max(Math.hypot(a[i + 1][0] - a[i][0], a[i + 1][1] - a[i][1], a[i + 1][2] - a[i][2]),
+                            Math.hypot(b[i + 1][0] - b[i][0], b[i + 1][1] - b[i][1], b[i + 1][2] - b[i][2]));
+    const pieces = Math.max(1, Math.ceil(length / MAX_TRIANGLE_LENGTH));
+    for (let k = 0; k < pieces; k++) {
+      const a0 = lerp3(a[i], a[i + 1], k / pieces), a1 = lerp3(a[i], a[i + 1], (k + 1) / pieces);
+      const b0 = lerp3(b[i], b[i + 1], k / pieces), b1 = lerp3(b[i], b[i + 1], (k + 1) / pieces);
+      positions.push(...a0, ...b0, ...a1);
+      positions.push(...a1, ...b0, ...b1);
+    }
   }
 }
 
@@ -182,7 +196,8 @@ class Street {
     const cx = xs.length ? (Math.min(...xs) + Math.max(...xs)) / 2 : 0;
     const cy = ys.length ? (Math.min(...ys) + Math.max(...ys)) / 2 : 0;
     const span = (xs.length ? Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys)) : 0) + 2 * far;
-    const ground = new THREE.Mesh(new THREE.PlaneGeometry(span, span), unlit(PALETTE.grass));
+    const cells = Math.ceil(span / (8 * MAX_TRIANGLE_LENGTH));
+    const ground = new THREE.Mesh(new THREE.PlaneGeometry(span, span, cells, cells), unlit(PALETTE.grass));
     ground.position.set(cx, cy, -GROUND_DEPTH);
     this.group.add(ground);
   }
