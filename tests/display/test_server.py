@@ -201,7 +201,7 @@ def test_the_end_of_stdin_closes_the_renderers_reports_and_exits_0_within_2_s(
         started = time.monotonic()
         server.close_stdin()
         assert server.process.wait(timeout=2) == 0
-        assert time.monotonic() - started < 2
+        assert time.monotonic() - started < 2, time.monotonic() - started
         with pytest.raises(ConnectionClosed):
             client.recv(timeout=2)
     final = server.reports("server", 2.0)
@@ -220,3 +220,20 @@ def test_a_stdin_line_that_is_no_world_or_end_is_logged_and_the_relay_goes_on(
         assert receive(client) == world
     log = (tmp_path / "server.log").read_text().splitlines()
     assert len(log) == 3 and all(line.startswith("bikesim view server: stdin: ") for line in log)
+
+
+def test_the_end_of_stdin_exits_within_2_s_even_with_a_renderer_that_stopped_reading(
+        server: SceneServer) -> None:
+    stuck_socket = socket.socket()
+    stuck_socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    stuck_socket.connect(("127.0.0.1", server.http_port))
+    crowd = [vehicle(f"v{i}", "car", float(i), -1.75) for i in range(60)]
+    with subscribe(server, sock=stuck_socket, max_queue=1, close_timeout=0.2):
+        for seq in range(200):
+            server.send_frame(frame(seq, eye=EYE, vehicles=crowd))
+        time.sleep(0.5)
+        assert server.reports("server", 2.0)[-1]["frames_skipped"] > 0  # it is stuck
+        started = time.monotonic()
+        server.close_stdin()
+        assert server.process.wait(timeout=2) == 0
+        assert time.monotonic() - started < 2, time.monotonic() - started
