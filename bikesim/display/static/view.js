@@ -518,6 +518,7 @@ const view = {
   lastSeq: null,
   drawn: null, // the newest frame shown in the last render
   reportedSeq: null,
+  renderedAtMs: 0,
   paused: false,
   pausedAtMs: 0,
   camera: { position: [0, 0, 0], heading: 0, lean: 0 },
@@ -664,8 +665,10 @@ function pointCamera(pose) {
   view.camera = { position: [x, y, z], heading: pose.heading, lean: pose.lean };
 }
 
-function reportDrawn(presentedMs) {
-  // The frame drawn in the previous animation frame reached the screen by this one.
+function reportDrawn(animationFrameMs) {
+  // The frame drawn in the previous animation frame reached the screen by this one's start,
+  // and not before its drawing was handed over.
+  const presentedMs = Math.max(animationFrameMs, view.renderedAtMs);
   const frame = view.drawn;
   if (!frame || frame.seq === view.reportedSeq) return;
   const offset = clockOffsetNs();
@@ -689,6 +692,7 @@ function render(timestampMs) {
     view.drawn = newest;
   }
   renderer.render(scene, camera);
+  view.renderedAtMs = performance.now();
 }
 
 renderer.setAnimationLoop(render);
