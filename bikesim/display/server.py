@@ -49,8 +49,8 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 from websockets.typing import Subprotocol
 
-PROTOCOL = "bikesim.scene"
-VERSION = 1
+from bikesim.display.protocol import PROTOCOL, VERSION
+
 SUBPROTOCOL = Subprotocol(f"{PROTOCOL}.v{VERSION}")
 SCENE_PATH = "/scene"
 VIEW_PATH = "/view"
@@ -60,8 +60,6 @@ STATIC_PREFIX = "/static/"
 CLOSE_VERSION = 4001
 CLOSE_SUBSCRIBE = 4002
 
-# The largest UDP payload over IPv4: 65 535 − 20 (IP header) − 8 (UDP header).
-MAX_DATAGRAM = 65_507
 # How often the server reports its counts to the loop [s].
 REPORT_PERIOD_S = 1.0
 # How long the end of the session waits for renderers to acknowledge their close [s]; a
