@@ -145,7 +145,11 @@ class ViewServer:
 
     def send_frame(self, data: bytes) -> bool:
         """Hand one frame to the server; False when it was not taken (dropped)."""
-        if self._frames is None or len(data) > MAX_DATAGRAM:
+        # A dead server's port refuses datagrams only now and then (the kernel's refusal
+        # may be taken by a read of the reports): ask for the process instead, a cheap
+        # non-blocking wait.
+        if (self._frames is None or len(data) > MAX_DATAGRAM or self.process is None
+                or self.process.poll() is not None):
             return False
         try:
             self._frames.send(data)

@@ -1,0 +1,92 @@
+"""A real ``bikesim run … --view`` in a process of its own, with the address it serves."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tests.conftest import ROOT, TWO_LANE_STREET
+
+ARRIVAL_S = 2.0
+"""When the first car's front reaches the near lane's conflict point [s] (the design's lag)."""
+
+
+def one_trial_experiment(folder: Path) -> Path:
+    """A seven-second trial: one car in each lane, arriving at 2 and 2.5 s; the rider waits
+    for both and crosses behind them."""
+    path = folder / "viewed.yaml"
+    path.write_text(f"""
+name: viewed
+seed: 7
+traffic: {{scenario: "{TWO_LANE_STREET}"}}
+bicycle: {{preset: Hank24in, rider_mass: 40.0, bike_mass: 12.0, gear_ratio: 2.0}}
+rider: {{critical_gap: 3.5, reaction_time: 0.6, pedal_torque: 40.0, max_cadence_rpm: 80}}
+trials:
+  - timeout: 20
+    lanes:
+      near: {{lag: {ARRIVAL_S}, gaps: [], speed: 11.2}}
+      far: {{lag: 2.5, gaps: [], speed: 11.2}}
+""")
+    return path
+
+
+@dataclass
+class LiveRun:
+    process: subprocess.Popen[str]
+    url: str
+    stderr: list[str] = field(default_factory=list)
+
+    def server_pid(self) -> int:
+        """The view server's process: the run's child running bikesim.display.server."""
+        children = Path(f"/proc/{self.process.pid}/task/{self.process.pid}/children")
+        for pid in children.read_text().split():
+            if b"bikesim.display.server" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                return int(pid)
+        raise AssertionError("no view server among the run's children")
+
+    def wait(self, timeout: float = 120.0) -> int:
+        return self.process.wait(timeout=timeout)
+
+
+@contextmanager
+def live_run(experiment: Path, out: Path, *options: str) -> Iterator[LiveRun]:
+    """``bikesim run EXPERIMENT --out OUT --view 127.0.0.1:0 OPTIONS``, once it serves."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "bikesim", "run", str(experiment), "--out", str(out),
+         "--view", "127.0.0.1:0", *options],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env=dict(os.environ, COLUMNS="200"))
+    lines: list[str] = []
+    found = threading.Event()
+
+    def read_stderr() -> None:
+        assert process.stderr is not None
+        for line in process.stderr:
+            lines.append(line)
+            if "participant's view at" in line:
+                found.set()
+
+    reader = threading.Thread(target=read_stderr, daemon=True)
+    reader.start()
+    threading.Thread(target=lambda: process.stdout.read() if process.stdout else None,
+                     daemon=True).start()
+    try:
+        deadline = time.monotonic() + 60.0
+        while not found.wait(0.1):
+            if process.poll() is not None or time.monotonic() > deadline:
+                raise AssertionError(f"the run did not serve a view: {''.join(lines)}")
+        match = re.search(r"participant's view at (\S+)", "".join(lines))
+        assert match is not None
+        yield LiveRun(process, match.group(1), lines)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.wait()
