@@ -60,9 +60,14 @@ class SceneStream(Component):
     reads = (BIKE_X, BIKE_Y, BIKE_HEADING, TRAFFIC_FRAME)
 
     def __init__(self, sink: SceneSink, world: Message, period_ticks: int, dt: float,
-                 eye_height: float, eye_back: float) -> None:
+                 eye_height: float, eye_back: float, patch_period_ticks: int | None = None) -> None:
         super().__init__(period_ticks * dt)
         self.sink, self.world = sink, world
+        self.patch_period_ticks = patch_period_ticks
+        self.patch = 0
+        self.flips = 0
+        self.last_flip_tick = 0
+        self.last_phase = ""
         self.eye_height, self.eye_back = eye_height, eye_back
         self.rate_hz = 1.0 / (period_ticks * dt)
         self.sent = self.dropped = self.seq = 0
@@ -74,6 +79,9 @@ class SceneStream(Component):
     def start(self, ctx: TrialContext) -> None:
         self.bus = ctx.bus
         self.phases = ctx.phases
+        self.events = ctx.events
+        self.stamp_ns = ctx.clock.stamp_ns
+        self.last_phase = ctx.phases.phase
         self.dt = ctx.clock.dt
         # Only a leaning or steered vehicle publishes these; an upright one shows 0.
         self.leans = BIKE_LEAN in ctx.bus
@@ -100,7 +108,24 @@ class SceneStream(Component):
         return {"type": "frame", "version": VERSION, "seq": self.seq, "tick": tick + 1,
                 "t": (tick + 1) * self.dt, "mono_ns": time.monotonic_ns(),
                 "phase": self.phases.phase, "rider": [x, y, 0.0, heading, lean, steer],
-                "eye": eye, "vehicles": vehicles}
+                "eye": eye, "patch": self._patch(tick + 1), "vehicles": vehicles}
+
+    def _patch(self, tick: int) -> int:
+        """The sync patch at ``tick`` (0 black, 1 white): it flips at a change of phase and
+        every patch period; each flip is a ``sync_flip`` event of the trial."""
+        if self.patch_period_ticks is None:
+            return 0
+        phase = self.phases.phase
+        cause = ("phase" if phase != self.last_phase
+                 else "period" if tick - self.last_flip_tick >= self.patch_period_ticks else None)
+        self.last_phase = phase
+        if cause is not None:
+            self.patch ^= 1
+            self.flips += 1
+            self.last_flip_tick = tick
+            self.events.record("sync_flip", self.stamp_ns(tick), patch=self.patch, cause=cause,
+                               frame=self.seq)
+        return self.patch
 
     def step(self, tick: int) -> None:
         if self.sink.send_frame(encode(self.frame(tick))):
@@ -142,6 +167,7 @@ class SceneStream(Component):
             "frames_dropped": self.dropped,
             "frames_drawn": drawn,
             "frames_skipped_by_server": int(self.server.get("frames_skipped", 0)),
+            "sync_flips": self.flips,
             "fps": (drawn - 1) / span_s if drawn > 1 and span_s > 0 else 0.0,
             **{f"latency_{name}_ms": (float(np.percentile(latency_ms, q)) if drawn else None)
                for name, q in (("p50", 50), ("p99", 99), ("max", 100))},

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import Any, Final
 
 from bikesim.display.protocol import VERSION, Message
-from bikesim.display.settings import DisplaySettings
+from bikesim.display.settings import SCREEN_PRESETS, DisplaySettings
 from bikesim.foundation.geometry import LaneCrossing, RiderPath
 from bikesim.foundation.network import LaneShape
 from bikesim.foundation.road import MARKING_WIDTH, Point2, road_lane, road_lines
@@ -79,5 +79,12 @@ def world_message(trial: dict[str, Any], lanes: Iterable[LaneShape],
         "rider": {"vehicle": ridden.kind, "length": ridden.length, "width": ridden.width,
                   "eye_height": eye_height(settings), "eye_back": 0.5 * ridden.length},
         "display": {"preset": settings.preset, "rate_hz": rate_hz, "hfov_deg": settings.hfov_deg,
-                    "near": settings.near, "far": settings.far},
+                    "near": settings.near, "far": settings.far,
+                    "max_extrapolation_s": settings.max_extrapolation_s,
+                    "screens": [{"name": name, "corners": {"bl": list(bl), "br": list(br),
+                                                           "tl": list(tl)}}
+                                for name, (bl, br, tl) in SCREEN_PRESETS[settings.preset].items()],
+                    "sound": settings.sound_by_type(),
+                    "sync_patch": (None if settings.sync_patch is None
+                                   else settings.sync_patch.model_dump())},
     }

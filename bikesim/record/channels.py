@@ -46,7 +46,7 @@ TRIAL_EVENTS = ChannelSpec("/trial/events", "bikesim.TrialEvent", object_schema(
     {
         "kind": {"type": "string", "description": "phase, vehicle_arrive, vehicle_pass, "
                  "gap_presented, decision, start_moving, lane_entry, lane_exit, collision, "
-                 "sumo_collision, closest_approach"},
+                 "sumo_collision, closest_approach, sync_flip (the view's photodiode patch)"},
         "t": _number("event time since the trial started [s], interpolated inside the step"),
     },
     additional=True,

@@ -35,4 +35,6 @@ def scene_stream(loaded: LoadedExperiment, plan: TrialPlan, participant: str,
     world = world_message(trial, read_lanes(scenario.net_file).values(), scenario.crossings,
                           scenario.path, ridden, settings, 1.0 / (period_ticks * dt),
                           roadside_seed=(experiment.seed * 1_000_003 + index) % 2**31)
-    return SceneStream(server, world, period_ticks, dt, eye_height(settings), 0.5 * ridden.length)
+    patch = settings.sync_patch
+    return SceneStream(server, world, period_ticks, dt, eye_height(settings), 0.5 * ridden.length,
+                       None if patch is None else max(1, round(patch.period_s / dt)))

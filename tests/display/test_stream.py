@@ -106,3 +106,24 @@ def test_frames_the_server_does_not_take_are_counted_as_dropped() -> None:
         assert measures["world_sent"] is takes
         assert [c["type"] for c in sink.controls] == ["world", "end"]
         assert measures["frames_drawn"] == 0 and measures["latency_p99_ms"] is None
+
+
+def test_the_sync_patch_flips_at_each_change_of_phase_and_every_period_and_logs_each_flip() -> None:
+    bus = SignalBus({BIKE_X: 0.0, BIKE_Y: 0.0, BIKE_HEADING: 0.0, TRAFFIC_FRAME: TrafficFrame(0)})
+    stream = SceneStream(_Collected(), {"type": "world"}, 10, 0.001, eye_height=1.6, eye_back=0.9,
+                         patch_period_ticks=100)
+    ctx = _context(bus)
+    stream.start(ctx)
+    patches = []
+    for k in range(30):  # frames at ticks 10, 20, ..., 300
+        if k == 14:
+            ctx.phases.advance("moving", ctx.clock.stamp_ns(150))  # a change of phase at 0.15 s
+        patches.append(stream.frame(10 * k + 9)["patch"])
+        stream.seq += 1
+    flips = [e for e in ctx.events.events if e.kind == "sync_flip"]
+    # Every 100 ticks (at 0.1 s), then at the phase change (0.15 s), then 100 ticks after it.
+    assert [(e.stamp_ns, e.data["cause"]) for e in flips] == [
+        (100_000_000, "period"), (150_000_000, "phase"), (250_000_000, "period")]
+    assert [e.data["patch"] for e in flips] == [1, 0, 1]
+    assert patches[9] == 1 and patches[14] == 0 and patches[24] == 1
+    assert stream.measures()["sync_flips"] == 3

@@ -97,7 +97,7 @@ def test_the_view_of_a_real_trial_shows_the_car_where_it_arrives_and_not_before(
     assert not _is_red(early_picture, pixel)
     display = _summary(trial)["display"]
     assert display["frames_sent"] > 0 and display["frames_dropped"] == 0
-    assert 0 < display["frames_drawn"] and display["latency_p50_ms"] is not None
+    assert display["frames_drawn"] > 0 and display["latency_p50_ms"] is not None
     assert display["latency_p50_ms"] <= display["latency_p99_ms"] <= display["latency_max_ms"]
     shown = run_cli("review", trial)
     assert "the participant's view" in shown.stdout
