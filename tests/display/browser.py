@@ -29,6 +29,8 @@ CHROMIUM_ARGS = [
     "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
     "--no-first-run", "--disable-quic",
+    # The view's sound starts without a click on the page (a participant's window needs one).
+    "--autoplay-policy=no-user-gesture-required",
 ]
 VIEWPORT: ViewportSize = {"width": 800, "height": 450}
 
@@ -73,13 +75,13 @@ def chromium() -> Iterator[Browser]:
 
 
 @pytest.fixture
-def open_page(chromium: Browser) -> Iterator[Callable[[str], BrowserPage]]:
-    """Open URLs in fresh pages of the viewport's size at one device pixel per CSS pixel;
-    every page is closed at the end of the test."""
+def open_page(chromium: Browser) -> Iterator[Callable[..., BrowserPage]]:
+    """Open URLs in fresh pages of ``viewport``'s size (default :data:`VIEWPORT`) at one
+    device pixel per CSS pixel; every page is closed at the end of the test."""
     contexts = []
 
-    def open_(url: str) -> BrowserPage:
-        context = chromium.new_context(viewport=VIEWPORT, device_scale_factor=1)
+    def open_(url: str, viewport: ViewportSize = VIEWPORT) -> BrowserPage:
+        context = chromium.new_context(viewport=viewport, device_scale_factor=1)
         contexts.append(context)
         page = context.new_page()
         opened = BrowserPage(page)

@@ -10,12 +10,19 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import orjson
+import pytest
+from numpy.typing import NDArray
+from playwright.sync_api import ViewportSize
+
+from bikesim.display.settings import SCREEN_PRESETS
+from tests.display.browser import VIEWPORT, BrowserPage
 
 LANE_WIDTH = 3.5  # m
 STREET_HALF_LENGTH = 200.0  # m, along x on either side of the crossing
@@ -35,10 +42,17 @@ def _border(y: float, reverse: bool) -> list[list[float]]:
     return [[xs[0], y], [0.0, y], [xs[1], y]]
 
 
-def street_world(*, kerbs: bool = True, seed: int = 7, hfov_deg: float = 90.0) -> dict[str, Any]:
+def hank_screens() -> list[dict[str, Any]]:
+    """The ``hank`` preset's screens as the world message lists them."""
+    return [{"name": name, "corners": {"bl": list(bl), "br": list(br), "tl": list(tl)}}
+            for name, (bl, br, tl) in SCREEN_PRESETS["hank"].items()]
+
+
+def street_world(*, kerbs: bool = True, seed: int = 7, hfov_deg: float = 90.0,
+                 **display: Any) -> dict[str, Any]:
     """A two-way street along x: an eastbound lane at y < 0 and a westbound one at y > 0,
     each 3.5 m wide, with a dashed centre line, kerbs and pavements, and the rider's crossing
-    northwards at x = 0."""
+    northwards at x = 0. ``display`` adds to (or replaces) the world's display section."""
     half = LANE_WIDTH / 2
     lanes = [
         {"id": "east_0", "edge": "east", "index": 0, "width": LANE_WIDTH,
@@ -75,7 +89,7 @@ def street_world(*, kerbs: bool = True, seed: int = 7, hfov_deg: float = 90.0) -
         "rider": {"vehicle": "bicycle", "length": 1.8, "width": 0.6, "eye_height": EYE_HEIGHT,
                   "eye_back": 0.3},
         "display": {"preset": "single", "rate_hz": 62.5, "hfov_deg": hfov_deg, "near": 0.1,
-                    "far": 500.0},
+                    "far": 500.0, **display},
     }
 
 
@@ -87,11 +101,11 @@ def vehicle(vid: str, vtype: str, x: float, y: float, heading: float = 0.0,
 
 def frame(seq: int, *, eye: Sequence[float], heading: float = 0.0, lean: float = 0.0,
           vehicles: Sequence[list[Any]] = (), phase: str = "waiting",
-          dt: float = 0.016) -> dict[str, Any]:
+          dt: float = 0.016, patch: int = 0) -> dict[str, Any]:
     """A frame with the rider's eye at ``eye`` looking along ``heading`` [rad]."""
     x, y, _ = eye
     return {"type": "frame", "version": 1, "seq": seq, "tick": 16 * seq, "t": seq * dt,
-            "mono_ns": time.monotonic_ns(), "phase": phase,
+            "mono_ns": time.monotonic_ns(), "phase": phase, "patch": patch,
             "rider": [x, y, 0.0, heading, lean, 0.0], "eye": list(eye),
             "vehicles": list(vehicles)}
 
@@ -169,3 +183,61 @@ def running_server(log: Path) -> Iterator[SceneServer]:
         for pipe in (process.stdin, process.stdout):
             if pipe is not None:
                 pipe.close()
+
+
+class View:
+    """The page and the server it draws from, with the frames sent so far."""
+
+    def __init__(self, server: SceneServer, page: BrowserPage) -> None:
+        self.server = server
+        self.page = page
+        self.seq = 0
+
+    def state(self) -> dict[str, Any]:
+        state: dict[str, Any] = self.page.evaluate("window.bikesimView.state()")
+        return state
+
+    def send(self, **pose: Any) -> dict[str, Any]:
+        sent = frame(self.seq, **pose)
+        self.server.send_frame(sent)
+        self.seq += 1
+        return sent
+
+    def show(self, **pose: Any) -> None:
+        """Send the pose twice (so it is standing still: nothing to extrapolate) and wait until
+        the page has drawn it."""
+        self.send(**pose)
+        last = self.send(**pose)["seq"]
+        self.page.page.wait_for_function(f"window.bikesimView.state().drawn_seq === {last}")
+        self.next_animation_frames()
+
+    def next_animation_frames(self) -> None:
+        self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+
+
+COLOUR_TOLERANCE = 3  # per 8-bit channel
+
+
+def near(image: NDArray[np.uint8], colour: tuple[int, int, int] | list[int]) -> NDArray[np.bool_]:
+    difference = np.abs(image.astype(int) - np.array(colour, dtype=int))
+    result: NDArray[np.bool_] = (difference <= COLOUR_TOLERANCE).all(axis=-1)
+    return result
+
+
+@pytest.fixture
+def start_view(tmp_path: Path, open_page: Callable[..., BrowserPage]
+               ) -> Iterator[Callable[..., View]]:
+    """A server with a trial under way, and pages that join it: ``start(world, screen,
+    viewport)`` sends ``world`` to the server (None: the world it has) and opens
+    ``/view?screen=SCREEN`` in a page of ``viewport``'s size."""
+    with running_server(tmp_path / "server.log") as server:
+        def start(world: dict[str, Any] | None, screen: str = "centre",
+                  viewport: ViewportSize = VIEWPORT) -> View:
+            if world is not None:
+                server.send_loop_message(world)
+            page = open_page(f"{server.base_url}/view?screen={screen}", viewport)
+            page.page.wait_for_function(
+                "window.bikesimView && window.bikesimView.state().world_received")
+            return View(server, page)
+
+        yield start

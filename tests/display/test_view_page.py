@@ -9,7 +9,7 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -17,23 +17,23 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
+from bikesim.display.camera import Camera
 from tests.conftest import ROOT
-from tests.display.browser import VIEWPORT, BrowserPage, chromium, open_page
+from tests.display.browser import VIEWPORT, chromium, open_page
 from tests.display.scene_server import (
     EYE_HEIGHT,
     RED_CAR,
     VEHICLE_TYPES,
-    SceneServer,
-    frame,
-    running_server,
+    View,
+    near,
+    start_view,
     street_world,
     vehicle,
 )
 
-__all__ = ["chromium", "open_page"]  # the fixtures this module uses
+__all__ = ["chromium", "open_page", "start_view"]  # the fixtures this module uses
 
 WIDTH, HEIGHT = VIEWPORT["width"], VIEWPORT["height"]
-COLOUR_TOLERANCE = 3  # per 8-bit channel
 # The rider in the eastbound lane, 20 m behind the crossing, looking east along the street.
 EYE = (-20.0, -1.75, EYE_HEIGHT)
 CAR_LENGTH = VEHICLE_TYPES["car"]["length"]
@@ -41,67 +41,13 @@ CAR_WIDTH = VEHICLE_TYPES["car"]["width"]
 CAR_HEIGHT = VEHICLE_TYPES["car"]["height"]
 
 
-class View:
-    """The page and the server it draws from, with the frames sent so far."""
-
-    def __init__(self, server: SceneServer, page: BrowserPage) -> None:
-        self.server = server
-        self.page = page
-        self.seq = 0
-
-    def state(self) -> dict[str, Any]:
-        state: dict[str, Any] = self.page.evaluate("window.bikesimView.state()")
-        return state
-
-    def send(self, **pose: Any) -> dict[str, Any]:
-        sent = frame(self.seq, **pose)
-        self.server.send_frame(sent)
-        self.seq += 1
-        return sent
-
-    def show(self, **pose: Any) -> None:
-        """Send the pose twice (so it is standing still: nothing to extrapolate) and wait until
-        the page has drawn it."""
-        self.send(**pose)
-        last = self.send(**pose)["seq"]
-        self.page.page.wait_for_function(f"window.bikesimView.state().drawn_seq === {last}")
-        self.next_animation_frames()
-
-    def next_animation_frames(self) -> None:
-        self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
-
-
-@pytest.fixture
-def start_view(tmp_path: Path, open_page: Callable[[str], BrowserPage]
-               ) -> Iterator[Callable[[dict[str, Any]], View]]:
-    """A server with a trial under way and a page that joined it."""
-    with running_server(tmp_path / "server.log") as server:
-        def start(world: dict[str, Any]) -> View:
-            server.send_loop_message(world)
-            page = open_page(f"{server.base_url}/view?screen=centre")
-            page.page.wait_for_function(
-                "window.bikesimView && window.bikesimView.state().world_received")
-            return View(server, page)
-
-        yield start
-
-
-def near(image: NDArray[np.uint8], colour: tuple[int, int, int] | list[int]) -> NDArray[np.bool_]:
-    difference = np.abs(image.astype(int) - np.array(colour, dtype=int))
-    result: NDArray[np.bool_] = (difference <= COLOUR_TOLERANCE).all(axis=-1)
-    return result
-
-
 def project(state: dict[str, Any], point: tuple[float, float, float]) -> tuple[float, float]:
-    """Where a pinhole camera at the eye, looking along +x with no lean, puts a world point:
-    (column, row) in pixels. The vertical field of view follows from the horizontal one and
-    the window's aspect, vfov = 2·atan(tan(hfov/2) / aspect)."""
-    x, y, z = (p - e for p, e in zip(point, EYE, strict=True))
-    hfov = math.radians(state["camera"]["hfov_deg"])
-    vfov = 2 * math.atan(math.tan(hfov / 2) / (WIDTH / HEIGHT))
-    column = WIDTH / 2 - (y / x) * (WIDTH / 2) / math.tan(hfov / 2)
-    row = HEIGHT / 2 - (z / x) * (HEIGHT / 2) / math.tan(vfov / 2)
-    return column, row
+    """Where the page's camera, as its state describes it, draws a point in front of the eye."""
+    camera = state["camera"]
+    pixel = Camera(tuple(camera["position"]), camera["heading"], camera["lean"],
+                   camera["hfov_deg"], WIDTH, HEIGHT).project(point)
+    assert pixel is not None
+    return pixel
 
 
 def test_the_page_draws_the_street_with_no_console_errors(
@@ -297,3 +243,65 @@ def test_from_the_kerb_looking_across_the_near_lane_fills_the_bottom_of_the_view
     reach = EYE_HEIGHT / math.tan(math.radians(state["camera"]["vfov_deg"]) / 2)
     assert -3.5 < eye[1] + reach < -0.2 and eye[0] - reach > 1.0
     assert near(image[-3:], state["palette"]["road"]).mean() > 0.95
+
+
+def test_pause_at_holds_the_first_frame_at_or_after_the_time_on_every_page(
+        start_view: Callable[..., View]) -> None:
+    """Two pages on one stream, told the same time, hold the same frame: the first sent with
+    t ≥ T (frames 16 ms apart, sent slowly enough that the server skips none)."""
+    first = start_view(street_world())
+    second = start_view(None)
+    pause_at = 0.2
+    for view in (first, second):
+        view.page.evaluate(f"window.bikesimView.pauseAt({pause_at})")
+    sent = []
+    for _ in range(25):
+        sent.append(first.send(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=8.0)]))
+        time.sleep(0.03)
+    expected = next(message for message in sent if message["t"] >= pause_at)
+    assert expected["seq"] < sent[-1]["seq"]  # frames after it came, and were not taken
+    for view in (first, second):
+        view.page.page.wait_for_function(
+            f"window.bikesimView.state().drawn_seq === {expected['seq']}")
+        view.next_animation_frames()
+        state = view.state()
+        assert state["paused"] and state["drawn_seq"] == expected["seq"]
+        assert state["t"] == expected["t"]
+        # Held at the frame's own pose: nothing carried forward.
+        assert state["drawn_vehicles"][0][1] == 0.0
+        assert state["frames_received"] == expected["seq"] + 1
+
+
+def test_the_sync_patch_shows_each_drawn_frames_patch_in_its_corner(
+        start_view: Callable[..., View]) -> None:
+    size = 40
+    view = start_view(street_world(sync_patch={"corner": "top_right", "size_px": size,
+                                               "period_s": 1.0}))
+    view.show(eye=EYE, patch=0)
+    black = view.page.screenshot()
+    patch = black[:size, WIDTH - size:]
+    assert (patch == 0).all()
+    # Just outside the patch, the sky.
+    assert near(black[size + 2: size + 4, WIDTH - size - 4: WIDTH - size - 2],
+                view.state()["palette"]["sky"]).all()
+    view.show(eye=EYE, patch=1)
+    white = view.page.screenshot()
+    assert (white[:size, WIDTH - size:] == 255).all()
+    view.page.evaluate("window.bikesimView.pause()")
+    for _ in range(3):
+        view.send(eye=EYE, patch=0)
+    time.sleep(0.2)
+    view.next_animation_frames()
+    assert (view.page.screenshot()[:size, WIDTH - size:] == 255).all()  # paused: it stays
+
+
+def test_the_extrapolation_cap_is_the_worlds_max_extrapolation_s(
+        start_view: Callable[..., View]) -> None:
+    cap = 0.12
+    view = start_view(street_world(max_extrapolation_s=cap))
+    speed = 10.0
+    last = view.send(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=speed)])
+    view.page.page.wait_for_function(f"window.bikesimView.state().drawn_seq === {last['seq']}")
+    time.sleep(0.4)
+    view.next_animation_frames()
+    assert view.state()["drawn_vehicles"][0][1] == pytest.approx(speed * cap, abs=1e-9)

@@ -447,6 +447,130 @@ class Vehicles {
 }
 
 // ---------------------------------------------------------------------------------------
+// Sound: each vehicle in view carries an engine and a tyre sound, synthesised (no audio
+// files), placed in 3-D by a PositionalAudio on its model, heard by a listener on the camera.
+
+const SPEED_OF_SOUND = 343; // m/s, in air at 20 °C
+// Per type: the engine's firing frequency at rest [Hz], how much it rises per m/s, and the
+// source's level (assumed, to sound plausible; not measured).
+const ENGINE = {
+  car: { idleHz: 36, hzPerMps: 2.2, level: 0.5 },
+  van: { idleHz: 30, hzPerMps: 1.8, level: 0.65 },
+  truck: { idleHz: 22, hzPerMps: 1.2, level: 0.9 },
+  bus: { idleHz: 20, hzPerMps: 1.1, level: 0.9 },
+  motorcycle: { idleHz: 55, hzPerMps: 4.0, level: 0.7 },
+};
+const DEFAULT_ENGINE = ENGINE.car;
+const TYRE_SPEED_FOR_FULL_LEVEL = 20; // m/s: the tyre noise's gain is speed / this, at most 1
+const REF_DISTANCE = 5; // m: the distance model's reference (full level up to it)
+const ROLLOFF = 1; // the inverse distance model's rolloff factor
+const NOISE_SECONDS = 2; // the looped white-noise buffer the tyre sound is filtered from
+
+class Sounds {
+  constructor(camera) {
+    this.camera = camera;
+    this.listener = null;
+    this.noise = null;
+    this.byId = new Map(); // id → {audio, engine, tyre, tyreGain, type, group}
+  }
+
+  context() {
+    return this.listener ? this.listener.context : null;
+  }
+
+  ensureListener() {
+    if (this.listener) return;
+    this.listener = new THREE.AudioListener();
+    this.camera.add(this.listener);
+    const context = this.listener.context;
+    this.noise = context.createBuffer(1, NOISE_SECONDS * context.sampleRate, context.sampleRate);
+    const samples = this.noise.getChannelData(0);
+    for (let i = 0; i < samples.length; i++) samples[i] = 2 * Math.random() - 1;
+  }
+
+  create(type, group) {
+    const context = this.listener.context;
+    const kind = ENGINE[type] || DEFAULT_ENGINE;
+    const engine = context.createOscillator();
+    engine.type = "sawtooth";
+    const engineFilter = context.createBiquadFilter();
+    engineFilter.type = "lowpass";
+    engineFilter.frequency.value = 400;
+    const tyre = context.createBufferSource();
+    tyre.buffer = this.noise;
+    tyre.loop = true;
+    const tyreFilter = context.createBiquadFilter();
+    tyreFilter.type = "bandpass";
+    tyreFilter.frequency.value = 900;
+    tyreFilter.Q.value = 0.8;
+    const tyreGain = context.createGain();
+    const mix = context.createGain();
+    engine.connect(engineFilter).connect(mix);
+    tyre.connect(tyreFilter).connect(tyreGain).connect(mix);
+    const audio = new THREE.PositionalAudio(this.listener);
+    audio.setNodeSource(mix);
+    audio.setDistanceModel("inverse");
+    audio.setRefDistance(REF_DISTANCE);
+    audio.setRolloffFactor(ROLLOFF);
+    audio.setVolume(kind.level);
+    engine.start();
+    tyre.start();
+    group.add(audio);
+    return { audio, engine, tyre, tyreGain, type, group, kind };
+  }
+
+  clear() {
+    for (const id of [...this.byId.keys()]) this.remove(id);
+  }
+
+  remove(id) {
+    const sound = this.byId.get(id);
+    if (!sound) return;
+    sound.engine.stop();
+    sound.tyre.stop();
+    sound.audio.disconnect();
+    sound.group.remove(sound.audio);
+    this.byId.delete(id);
+  }
+
+  // rows: the vehicles as drawn; audible(type): whether the type sounds; inView(row): whether
+  // the vehicle is inside the view; eye, eyeVelocity: the listener's position and velocity.
+  update(rows, audible, inView, eye, eyeVelocity) {
+    const wanted = new Set();
+    for (const row of rows) {
+      const [id, type, x, y, , heading, speed] = row;
+      const group = vehicles.byId.get(id);
+      if (!group || !audible(type) || !inView(row)) continue;
+      this.ensureListener();
+      wanted.add(id);
+      let sound = this.byId.get(id);
+      if (sound && (sound.type !== type || sound.group !== group)) {
+        this.remove(id);
+        sound = undefined;
+      }
+      if (!sound) {
+        sound = this.create(type, group);
+        this.byId.set(id, sound);
+      }
+      // Doppler, the moving-source formula on the speed along the line from the eye: a
+      // source closing at v is heard at f·c / (c − v).
+      const dx = x - eye[0], dy = y - eye[1];
+      const distance = Math.hypot(dx, dy) || 1;
+      const relative = [speed * Math.cos(heading) - eyeVelocity[0], speed * Math.sin(heading) - eyeVelocity[1]];
+      const closing = -(relative[0] * dx + relative[1] * dy) / distance;
+      const doppler = SPEED_OF_SOUND / (SPEED_OF_SOUND - Math.min(closing, 0.5 * SPEED_OF_SOUND));
+      const now = sound.audio.context.currentTime;
+      sound.doppler = doppler;
+      sound.engineHz = (sound.kind.idleHz + sound.kind.hzPerMps * speed) * doppler;
+      sound.engine.frequency.setTargetAtTime(sound.engineHz, now, 0.05);
+      sound.tyre.playbackRate.setTargetAtTime(doppler, now, 0.05);
+      sound.tyreGain.gain.setTargetAtTime(Math.min(1, speed / TYRE_SPEED_FOR_FULL_LEVEL), now, 0.05);
+    }
+    for (const id of [...this.byId.keys()]) if (!wanted.has(id)) this.remove(id);
+  }
+}
+
+// ---------------------------------------------------------------------------------------
 // Motion: the newest frame, carried forward along the motion since the frame before it.
 
 function wrapAngle(a) {
@@ -521,6 +645,7 @@ const view = {
   renderedAtMs: 0,
   paused: false,
   pausedAtMs: 0,
+  pauseAtT: null, // pause on the first frame at or after this sim time [s]
   camera: { position: [0, 0, 0], heading: 0, lean: 0 },
   drawnVehicles: [],
   probes: [], // [{rttMs, offsetNs}]
@@ -532,6 +657,18 @@ function display() {
   return (view.world && view.world.display) || {};
 }
 
+// The fixed screen this window shows ({name, corners: {bl, br, tl}} in the rider frame), or
+// null for a single window with a symmetric view.
+function fixedScreen() {
+  const screens = display().screens || [];
+  return screens.find((s) => s.name === screenName) || null;
+}
+
+function unknownScreen() {
+  const screens = display().screens || [];
+  return screens.length > 0 && !fixedScreen();
+}
+
 function fitCamera() {
   const aspect = window.innerWidth / window.innerHeight;
   const hfov = THREE.MathUtils.degToRad(display().hfov_deg || 90);
@@ -540,6 +677,40 @@ function fitCamera() {
   camera.near = display().near || 0.1;
   camera.far = display().far || 1000;
   camera.updateProjectionMatrix();
+}
+
+// A fixed screen's corners in the world: the rider frame (x along the heading, y to the
+// left, z up) turns with the heading about the point on the road below the eye.
+function screenCorners(screen, eye, heading) {
+  const c = Math.cos(heading), s = Math.sin(heading);
+  const world = ([x, y, z]) => new THREE.Vector3(eye[0] + c * x - s * y, eye[1] + s * x + c * y, z);
+  return { bl: world(screen.corners.bl), br: world(screen.corners.br), tl: world(screen.corners.tl) };
+}
+
+// The off-axis view from the eye through a screen's rectangle (Kooima, "Generalized
+// Perspective Projection", 2008): the camera faces the screen's plane, and the frustum's
+// sides pass through the rectangle's edges, so the rectangle fills the window exactly. A
+// window of another aspect than the screen's is stretched: the rectangle's corners stay on
+// the window's corners.
+function aimAtScreen(target, corners, eye) {
+  const pe = new THREE.Vector3(...eye);
+  const right = new THREE.Vector3().subVectors(corners.br, corners.bl).normalize();
+  const up = new THREE.Vector3().subVectors(corners.tl, corners.bl).normalize();
+  const normal = new THREE.Vector3().crossVectors(right, up).normalize(); // towards the eye
+  const toBl = new THREE.Vector3().subVectors(corners.bl, pe);
+  const toBr = new THREE.Vector3().subVectors(corners.br, pe);
+  const toTl = new THREE.Vector3().subVectors(corners.tl, pe);
+  const distance = -toBl.dot(normal);
+  const near = display().near || 0.1;
+  const far = display().far || 1000;
+  const scale = near / distance;
+  target.position.copy(pe);
+  target.quaternion.setFromRotationMatrix(new THREE.Matrix4().makeBasis(right, up, normal));
+  target.near = near;
+  target.far = far;
+  target.projectionMatrix.makePerspective(right.dot(toBl) * scale, right.dot(toBr) * scale,
+                                          up.dot(toTl) * scale, up.dot(toBl) * scale, near, far);
+  target.projectionMatrixInverse.copy(camera.projectionMatrix).invert();
 }
 
 window.addEventListener("resize", () => {
@@ -562,10 +733,21 @@ function setWorld(world) {
   view.frames = [];
   view.drawn = null;
   view.reportedSeq = null;
+  sounds.clear();
   vehicles.setTypes(world ? world.vehicle_types : {});
   view.street = world ? new Street(world) : null;
   if (view.street) scene.add(view.street.group);
   fitCamera();
+  placeSyncPatch();
+  view.error = null;
+  if (world && unknownScreen()) {
+    const names = display().screens.map((s) => s.name).join(", ");
+    const message = `this trial's ${display().preset} display has no screen "${screenName}": ` +
+      `open /view?screen=NAME with one of ${names}`;
+    view.error = { type: "error", code: "screen", message };
+    setStatus(message);
+    return;
+  }
   setStatus(world ? "" : "waiting for the trial");
 }
 
@@ -650,12 +832,25 @@ function takeFrame(frame) {
   view.frames.push(frame);
   if (view.frames.length > 2) view.frames.shift();
   view.newestArrivalMs = performance.now();
+  if (view.pauseAtT !== null && frame.t >= view.pauseAtT) {
+    // Hold exactly this frame: paused at its arrival, so that nothing is carried forward.
+    view.pauseAtT = null;
+    view.paused = true;
+    view.pausedAtMs = view.newestArrivalMs;
+  }
 }
 
 // -- drawing ------------------------------------------------------------------------------
 
 function pointCamera(pose) {
   const [x, y, z] = pose.eye;
+  const screen = fixedScreen();
+  if (screen) {
+    // The screens are fixed to the room: they turn with the heading, never with the lean.
+    aimAtScreen(camera, screenCorners(screen, pose.eye, pose.heading), pose.eye);
+    view.camera = { position: [x, y, z], heading: pose.heading, lean: 0, screen: screen.name };
+    return;
+  }
   camera.position.set(x, y, z);
   camera.up.set(0, 0, 1);
   camera.lookAt(x + Math.cos(pose.heading), y + Math.sin(pose.heading), z);
@@ -678,6 +873,85 @@ function reportDrawn(animationFrameMs) {
          drawn_ns: Math.round(presentedMs * 1e6 + offset) });
 }
 
+// -- sound and the sync patch ---------------------------------------------------------------
+
+// Of a room of fixed screens, the centre's window plays the sound (one listener, facing
+// along the heading, for the whole room) for the vehicles on any of its screens; a single
+// window plays its own.
+function soundingWindow() {
+  return !fixedScreen() || screenName === "centre";
+}
+
+function audible(type) {
+  const sound = display().sound;
+  return Boolean(sound && sound[type]);
+}
+
+function frustumOf(target) {
+  target.updateMatrixWorld();
+  return new THREE.Frustum().setFromProjectionMatrix(
+    new THREE.Matrix4().multiplyMatrices(target.projectionMatrix, target.matrixWorldInverse));
+}
+
+const scratchCamera = new THREE.PerspectiveCamera();
+
+function viewFrusta(pose) {
+  if (!fixedScreen()) return [frustumOf(camera)];
+  return display().screens.map((screen) => {
+    aimAtScreen(scratchCamera, screenCorners(screen, pose.eye, pose.heading), pose.eye);
+    return frustumOf(scratchCamera);
+  });
+}
+
+function inViewOf(frusta) {
+  return ([, type, x, y, z, , , length, width]) => {
+    const height = (view.world.vehicle_types[type] || {}).height || 1.5;
+    const sphere = new THREE.Sphere(new THREE.Vector3(x, y, z + height / 2),
+                                    Math.hypot(length, width, height) / 2);
+    return frusta.some((frustum) => frustum.intersectsSphere(sphere));
+  };
+}
+
+function eyeVelocity() {
+  const [previous, newest] = view.frames.length === 2 ? view.frames : [null, null];
+  if (!previous || !(newest.t > previous.t)) return [0, 0];
+  const span = newest.t - previous.t;
+  return [(newest.eye[0] - previous.eye[0]) / span, (newest.eye[1] - previous.eye[1]) / span];
+}
+
+const sounds = new Sounds(camera);
+const soundNotice = document.getElementById("sound-notice");
+function resumeSound() {
+  const context = sounds.context();
+  if (context && context.state !== "running") context.resume();
+}
+window.addEventListener("pointerdown", resumeSound);
+window.addEventListener("keydown", resumeSound);
+
+function showSound(pose) {
+  if (soundingWindow() && view.world) {
+    sounds.update(pose.vehicles, audible, inViewOf(viewFrusta(pose)), pose.eye, eyeVelocity());
+  } else {
+    sounds.clear();
+  }
+  const context = sounds.context();
+  // Browsers start audio only after a click or a key on the page.
+  soundNotice.hidden = !(context && context.state !== "running");
+}
+
+const syncPatch = document.getElementById("sync-patch");
+function placeSyncPatch() {
+  const patch = display().sync_patch;
+  syncPatch.hidden = !patch;
+  if (!patch) return;
+  const [vertical, horizontal] = patch.corner.split("_");
+  Object.assign(syncPatch.style, { top: "", bottom: "", left: "", right: "" });
+  syncPatch.style[vertical] = "0";
+  syncPatch.style[horizontal] = "0";
+  syncPatch.style.width = syncPatch.style.height = `${patch.size_px}px`;
+  syncPatch.style.background = "#000";
+}
+
 function render(timestampMs) {
   reportDrawn(timestampMs);
   const newest = view.frames[view.frames.length - 1];
@@ -688,8 +962,10 @@ function render(timestampMs) {
     const pose = extrapolate(newest, view.frames[view.frames.length - 2], dt);
     pointCamera(pose);
     vehicles.show(pose.vehicles);
+    showSound(pose);
     view.drawnVehicles = pose.vehicles.map(([id, , x, y, z, heading]) => [id, x, y, z, heading]);
     view.drawn = newest;
+    syncPatch.style.background = newest.patch ? "#fff" : "#000";
   }
   renderer.render(scene, camera);
   view.renderedAtMs = performance.now();
@@ -699,6 +975,12 @@ renderer.setAnimationLoop(render);
 connect();
 
 // -- what tests and the replay see --------------------------------------------------------
+
+function positionalAudioCount() {
+  let count = 0;
+  scene.traverse((o) => { if (o instanceof THREE.PositionalAudio) count += 1; });
+  return count;
+}
 
 window.bikesimView = {
   state() {
@@ -730,15 +1012,36 @@ window.bikesimView = {
       palette: PALETTE,
       paused: view.paused,
       error: view.error,
+      audio: { sources: positionalAudioCount(), context: sounds.context() ? sounds.context().state : null },
+      sync_patch: syncPatch.hidden ? null : syncPatch.style.background,
     };
   },
+  // The ids of the vehicles that carry a sound source now.
+  // What each sounding vehicle's source is set to: its engine's pitch [Hz] and the Doppler
+  // factor on its tyre noise, and its panner's distance model.
+  soundingVehicles() {
+    return [...sounds.byId.entries()].sort(([a], [b]) => (a < b ? -1 : 1)).map(([id, sound]) => ({
+      id, engine_hz: sound.engineHz, doppler: sound.doppler,
+      distance_model: sound.audio.getDistanceModel(), ref_distance: sound.audio.getRefDistance(),
+      rolloff: sound.audio.getRolloffFactor(),
+    }));
+  },
   pause() {
+    view.pauseAtT = null;
     if (!view.paused) {
       view.paused = true;
       view.pausedAtMs = performance.now();
     }
   },
+  // Keep taking frames until the first whose t ≥ `t` [s], then hold it as pause() does.
+  pauseAt(t) {
+    if (view.paused) return;
+    const newest = view.frames[view.frames.length - 1];
+    if (newest && newest.t >= t) this.pause();
+    else view.pauseAtT = t;
+  },
   resume() {
+    view.pauseAtT = null;
     if (view.paused) {
       // Carry on from the frame shown, as if it had just arrived.
       view.newestArrivalMs += performance.now() - view.pausedAtMs;
