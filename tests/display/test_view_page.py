@@ -305,3 +305,38 @@ def test_the_extrapolation_cap_is_the_worlds_max_extrapolation_s(
     time.sleep(0.4)
     view.next_animation_frames()
     assert view.state()["drawn_vehicles"][0][1] == pytest.approx(speed * cap, abs=1e-9)
+
+
+def test_pause_at_a_later_trial_waits_for_it_and_a_paused_view_keeps_its_trial(
+        start_view: Callable[..., View]) -> None:
+    first = street_world()
+    view = start_view(first)
+    view.page.evaluate("window.bikesimView.pauseAt(0.05, 1)")  # trial.index 1; this is 0
+    for _ in range(8):
+        view.send(eye=EYE)
+        time.sleep(0.02)
+    view.page.page.wait_for_function(f"window.bikesimView.state().drawn_seq === {view.seq - 1}")
+    assert not view.state()["paused"]
+    second = street_world()
+    second["trial"] = {**first["trial"], "index": 1}
+    view.server.send_loop_message(second)
+    view.page.page.wait_for_function("window.bikesimView.state().trial.index === 1")
+    view.seq = 0
+    sent = []
+    for _ in range(8):
+        sent.append(view.send(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75)]))
+        time.sleep(0.02)
+    expected = next(message for message in sent if message["t"] >= 0.05)
+    view.page.page.wait_for_function(f"window.bikesimView.state().drawn_seq === {expected['seq']}")
+    view.next_animation_frames()
+    assert view.state()["paused"] and view.state()["trial"]["index"] == 1
+    picture = view.page.screenshot()
+    # The trial ends while the view is paused: it keeps the picture until resumed.
+    view.server.send_loop_message({"type": "end", "version": 1, "tick": 99, "outcome": "cleared"})
+    time.sleep(0.3)
+    view.next_animation_frames()
+    assert view.state()["world_received"] and view.state()["drawn_seq"] == expected["seq"]
+    assert (view.page.screenshot() == picture).all()
+    view.page.evaluate("window.bikesimView.resume()")
+    view.page.page.wait_for_function("!window.bikesimView.state().world_received")
+    assert view.page.page.locator("#status").inner_text() == "waiting for the trial"

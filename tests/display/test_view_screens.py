@@ -152,3 +152,26 @@ def test_an_unknown_screen_says_which_screens_there_are(start_view: Callable[...
     assert '"ceiling"' in status.inner_text() and "left, centre, right, floor" in status.inner_text()
     assert status.inner_text() == error["message"]
     assert view.page.errors == []
+
+
+def test_from_the_kerb_on_the_path_the_left_screen_shows_the_pavement_and_the_road(
+        start_view: Callable[..., View]) -> None:
+    """Waiting at the kerb on the rider's path, heading north: the left wall looks west along
+    the street, and the plane through the eye parallel to it holds the path. SwiftShader lost
+    every triangle with a corner in that plane (the surfaces' 4 m cuts and the ground's grid
+    lines fell on it), and the near pavement and road showed grass."""
+    eye = (0.0, -4.2, EYE_HEIGHT)  # on the pavement, 0.7 m behind the kerb
+    view = start_view(street_world(preset="hank", screens=hank_screens()), "left",
+                      SCREEN_VIEWPORT)
+    view.show(eye=eye, heading=math.pi / 2)
+    image = view.page.screenshot(Path("/tmp/view-hank-left-on-path.png"))
+    palette = view.state()["palette"]
+    corners = next(s["corners"] for s in hank_screens() if s["name"] == "left")
+    camera = ScreenCamera.from_rider_frame(eye, math.pi / 2, corners, WIDTH, HEIGHT)
+    for distance in (2.0, 3.5, 6.0, 10.0):
+        for surface, y in (("pavement", -4.5), ("road", -1.75)):
+            point = (-distance, y, 0.12 if surface == "pavement" else 0.0)
+            projected = camera.project(point)
+            assert projected is not None
+            c, r = round(projected[0]), round(projected[1])
+            assert near(image[r - 1: r + 2, c - 1: c + 2], palette[surface]).all(), (surface, distance)

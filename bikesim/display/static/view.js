@@ -52,6 +52,7 @@ const TREE_HEIGHT = [4.5, 8.0];
 const POST_SPACING = 30;
 const POST_HEIGHT = 4.0;
 const PATH_CLEARANCE = 2.0; // kept free beside the rider's path, beyond its half-width
+const PATH_CUT_CLEARANCE = 0.05; // no surface is cut nearer than this to the rider's path line
 
 function srgb([r, g, b]) {
   return new THREE.Color().setRGB(r / 255, g / 255, b / 255, THREE.SRGBColorSpace);
@@ -119,15 +120,27 @@ function lerp3(p, q, f) {
 
 // Triangles between two polylines of the same length, each point [x, y, z], cut into pieces
 // at most MAX_TRIANGLE_LENGTH long. A long triangle passing beside the eye has a corner
-// nearly level with it and far to the side, where a software rasteriser loses it.
-function addStrip(positions, a, b) {
+// nearly level with it and far to the side, where a software rasteriser loses it. It also
+// loses triangles with a corner within a few millimetres of the plane through the eye
+// parallel to the screen: a fixed side screen's plane holds the rider's path when they ride
+// straight along it, so the cuts are kept `PATH_CUT_CLEARANCE` off that line (`nearPath`).
+function addStrip(positions, a, b, nearPath = () => false) {
   for (let i = 0; i + 1 < a.length; i++) {
     const length = Math.max(Math.hypot(a[i + 1][0] - a[i][0], a[i + 1][1] - a[i][1], a[i + 1][2] - a[i][2]),
                             Math.hypot(b[i + 1][0] - b[i][0], b[i + 1][1] - b[i][1], b[i + 1][2] - b[i][2]));
     const pieces = Math.max(1, Math.ceil(length / MAX_TRIANGLE_LENGTH));
-    for (let k = 0; k < pieces; k++) {
-      const a0 = lerp3(a[i], a[i + 1], k / pieces), a1 = lerp3(a[i], a[i + 1], (k + 1) / pieces);
-      const b0 = lerp3(b[i], b[i + 1], k / pieces), b1 = lerp3(b[i], b[i + 1], (k + 1) / pieces);
+    const cuts = [0];
+    for (let k = 1; k < pieces; k++) {
+      let f = k / pieces;
+      if (nearPath(lerp3(a[i], a[i + 1], f)) || nearPath(lerp3(b[i], b[i + 1], f))) {
+        f += (2 * PATH_CUT_CLEARANCE) / (length || 1);
+      }
+      cuts.push(f);
+    }
+    cuts.push(1);
+    for (let k = 0; k + 1 < cuts.length; k++) {
+      const a0 = lerp3(a[i], a[i + 1], cuts[k]), a1 = lerp3(a[i], a[i + 1], cuts[k + 1]);
+      const b0 = lerp3(b[i], b[i + 1], cuts[k]), b1 = lerp3(b[i], b[i + 1], cuts[k + 1]);
       positions.push(...a0, ...b0, ...a1);
       positions.push(...a1, ...b0, ...b1);
     }
@@ -173,11 +186,21 @@ function seededRandom(seed) {
 // ---------------------------------------------------------------------------------------
 // The static street, from a world message.
 
+// Whether a point [x, y, …] lies within `clearance` [m] of the (infinite) line of the rider's
+// path across the road, the crossing's start and heading.
+function nearLine(crossing, clearance) {
+  if (!crossing) return () => false;
+  const ux = Math.cos(crossing.heading), uy = Math.sin(crossing.heading);
+  const [sx, sy] = crossing.start;
+  return (p) => Math.abs(-(p[0] - sx) * uy + (p[1] - sy) * ux) < clearance;
+}
+
 class Street {
   constructor(world) {
     this.group = new THREE.Group();
     this.lanes = world.lanes.map((lane) => ({ ...lane, centreline: cleanPolyline(lane.centreline) }));
     this.roadside = { trees: 0, posts: 0 };
+    this.nearPath = nearLine(world.crossing, PATH_CUT_CLEARANCE);
     this.addGround(world);
     this.addLanes();
     this.addCrossing(world.crossing);
@@ -195,10 +218,19 @@ class Street {
     const far = (world.display && world.display.far) || 1000;
     const cx = xs.length ? (Math.min(...xs) + Math.max(...xs)) / 2 : 0;
     const cy = ys.length ? (Math.min(...ys) + Math.max(...ys)) / 2 : 0;
-    const span = (xs.length ? Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys)) : 0) + 2 * far;
-    const cells = Math.ceil(span / (8 * MAX_TRIANGLE_LENGTH));
-    const ground = new THREE.Mesh(new THREE.PlaneGeometry(span, span, cells, cells), unlit(PALETTE.grass));
-    ground.position.set(cx, cy, -GROUND_DEPTH);
+    const reach = (xs.length ? Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys)) : 0) + 2 * far;
+    const cell = 8 * MAX_TRIANGLE_LENGTH;
+    const cells = 2 * Math.ceil(reach / (2 * cell)) + 2; // even, with a cell to spare each side
+    // With an even number of cells the grid's lines run through its centre; half a cell off
+    // the start of the rider's path, none runs along an axis-aligned path (see addStrip).
+    let gx = cx, gy = cy;
+    if (world.crossing) {
+      const [sx, sy] = world.crossing.start;
+      gx = sx + cell / 2 + cell * Math.round((cx - sx) / cell);
+      gy = sy + cell / 2 + cell * Math.round((cy - sy) / cell);
+    }
+    const ground = new THREE.Mesh(new THREE.PlaneGeometry(cells * cell, cells * cell, cells, cells), unlit(PALETTE.grass));
+    ground.position.set(gx, gy, -GROUND_DEPTH);
     this.group.add(ground);
   }
 
@@ -210,7 +242,7 @@ class Street {
         left = offsetPolyline(lane.centreline, lane.width / 2);
         right = offsetPolyline(lane.centreline, -lane.width / 2);
       }
-      addStrip(positions, at(left, 0), at(right, 0));
+      addStrip(positions, at(left, 0), at(right, 0), this.nearPath);
     }
     if (positions.length) this.group.add(meshOf(positions, decal(PALETTE.road, 1)));
   }
@@ -221,7 +253,7 @@ class Street {
     const ux = Math.cos(heading), uy = Math.sin(heading);
     const line = [start, [start[0] + length * ux, start[1] + length * uy]];
     const positions = [];
-    addStrip(positions, at(offsetPolyline(line, width / 2), 0), at(offsetPolyline(line, -width / 2), 0));
+    addStrip(positions, at(offsetPolyline(line, width / 2), 0), at(offsetPolyline(line, -width / 2), 0), this.nearPath);
     this.group.add(meshOf(positions, decal(PALETTE.crossing, 2)));
     this.crossingLine = { start, ux, uy, halfWidth: width / 2 };
   }
@@ -246,7 +278,7 @@ class Street {
       }
       for (const piece of pieces) {
         if (piece.length < 2) continue;
-        addStrip(positions, at(offsetPolyline(piece, half), 0), at(offsetPolyline(piece, -half), 0));
+        addStrip(positions, at(offsetPolyline(piece, half), 0), at(offsetPolyline(piece, -half), 0), this.nearPath);
       }
     }
     if (positions.length) this.group.add(meshOf(positions, decal(PALETTE.marking, 3)));
@@ -263,12 +295,12 @@ class Street {
       const side = this.outwardSide(points);
       const edge = at(points, 0);
       const stoneOuter = offsetPolyline(points, side * KERB_STONE_WIDTH);
-      addStrip(kerbFaces, edge, at(points, h));
-      addStrip(kerbTops, at(points, h), at(stoneOuter, h));
+      addStrip(kerbFaces, edge, at(points, h), this.nearPath);
+      addStrip(kerbTops, at(points, h), at(stoneOuter, h), this.nearPath);
       if (pavementWidth > KERB_STONE_WIDTH) {
         const outer = offsetPolyline(points, side * pavementWidth);
-        addStrip(pavements, at(stoneOuter, h), at(outer, h));
-        addStrip(pavements, at(outer, h), at(outer, -GROUND_DEPTH));
+        addStrip(pavements, at(stoneOuter, h), at(outer, h), this.nearPath);
+        addStrip(pavements, at(outer, h), at(outer, -GROUND_DEPTH), this.nearPath);
       }
       this.placeRoadside(points, side, pavementWidth, random, trees, posts);
     }
@@ -646,6 +678,8 @@ const view = {
   paused: false,
   pausedAtMs: 0,
   pauseAtT: null, // pause on the first frame at or after this sim time [s]
+  pauseAtTrial: null, // … of the trial with this index (null: the one under way)
+  deferredWorld: null, // {world} that came while paused (world null: the trial ended)
   camera: { position: [0, 0, 0], heading: 0, lean: 0 },
   drawnVehicles: [],
   probes: [], // [{rttMs, offsetNs}]
@@ -801,13 +835,14 @@ function connect() {
         onPong(message);
         break;
       case "world":
-        setWorld(message);
+      case "end":
+        // A paused view keeps its picture: the next trial (or the wait for one) comes when
+        // it is resumed.
+        if (view.paused) view.deferredWorld = { world: message.type === "world" ? message : null };
+        else setWorld(message.type === "world" ? message : null);
         break;
       case "frame":
         takeFrame(message);
-        break;
-      case "end":
-        setWorld(null);
         break;
       case "error":
         view.error = message;
@@ -825,6 +860,11 @@ function connect() {
   });
 }
 
+function pauseAtThisTrial() {
+  const trial = view.world && view.world.trial;
+  return view.pauseAtTrial === null || Boolean(trial && trial.index === view.pauseAtTrial);
+}
+
 function takeFrame(frame) {
   if (view.paused) return;
   view.framesReceived += 1;
@@ -832,7 +872,7 @@ function takeFrame(frame) {
   view.frames.push(frame);
   if (view.frames.length > 2) view.frames.shift();
   view.newestArrivalMs = performance.now();
-  if (view.pauseAtT !== null && frame.t >= view.pauseAtT) {
+  if (view.pauseAtT !== null && frame.t >= view.pauseAtT && pauseAtThisTrial()) {
     // Hold exactly this frame: paused at its arrival, so that nothing is carried forward.
     view.pauseAtT = null;
     view.paused = true;
@@ -1033,12 +1073,14 @@ window.bikesimView = {
       view.pausedAtMs = performance.now();
     }
   },
-  // Keep taking frames until the first whose t ≥ `t` [s], then hold it as pause() does.
-  pauseAt(t) {
+  // Keep taking frames until the first whose t ≥ `t` [s] (of the trial whose world's
+  // trial.index is `trial`, if given), then hold it as pause() does.
+  pauseAt(t, trial = null) {
     if (view.paused) return;
+    view.pauseAtT = t;
+    view.pauseAtTrial = trial;
     const newest = view.frames[view.frames.length - 1];
-    if (newest && newest.t >= t) this.pause();
-    else view.pauseAtT = t;
+    if (newest && newest.t >= t && pauseAtThisTrial()) this.pause();
   },
   resume() {
     view.pauseAtT = null;
@@ -1046,6 +1088,8 @@ window.bikesimView = {
       // Carry on from the frame shown, as if it had just arrived.
       view.newestArrivalMs += performance.now() - view.pausedAtMs;
       view.paused = false;
+      if (view.deferredWorld) setWorld(view.deferredWorld.world);
+      view.deferredWorld = null;
     }
   },
 };
