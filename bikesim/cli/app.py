@@ -1,8 +1,8 @@
 """The ``bikesim`` command: its verbs, registered in one place.
 
 Each verb is a thin typer command (``validate``, ``plan``, ``recover`` and ``schema`` here;
-the others in :mod:`.run`, :mod:`.study`, :mod:`.review`, :mod:`.vehicle` and :mod:`.rig`)
-over the layer that does the work. Every :class:`BikesimError` becomes one line on stderr
+the others in :mod:`.run`, :mod:`.study`, :mod:`.review`, :mod:`.view`, :mod:`.vehicle`
+and :mod:`.rig`) over the layer that does the work. Every :class:`BikesimError` becomes one line on stderr
 and exit code 2 (bad input) or 1 (failure while running), without a traceback unless
 ``--debug`` (:mod:`.common`).
 """
@@ -21,6 +21,7 @@ from bikesim.cli.rig import rig_app
 from bikesim.cli.run import run, virtual_rig
 from bikesim.cli.study import analyze, batch
 from bikesim.cli.vehicle import vehicle_app
+from bikesim.cli.view import view
 from bikesim.foundation.outputs import check_output_folder
 from bikesim.foundation.text import plural
 
@@ -104,6 +105,7 @@ app.command()(analyze)
 app.command()(recover)
 app.command()(schema)
 app.command()(review)
+app.command()(view)
 app.add_typer(vehicle_app, name="vehicle")
 app.add_typer(rig_app, name="rig")
 

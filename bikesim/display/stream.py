@@ -16,6 +16,7 @@ from typing import Any, Final, Protocol
 
 import numpy as np
 
+from bikesim.display.channels import DISPLAY_FRAME, DISPLAY_TIMING, DISPLAY_WORLD
 from bikesim.display.protocol import VERSION, Message, encode, end_message
 from bikesim.foundation.frames import TrafficFrame
 from bikesim.foundation.signal_names import (
@@ -26,6 +27,8 @@ from bikesim.foundation.signal_names import (
     BIKE_Y,
     TRAFFIC_FRAME,
 )
+from bikesim.record.mcap import TrialWriter
+from bikesim.record.recorder import BusChannel
 from bikesim.sim.component import Component, TrialContext
 
 FINAL_REPORTS_S: Final = 0.2
@@ -75,6 +78,22 @@ class SceneStream(Component):
         self.drawn_first_ns: int | None = None
         self.drawn_last_ns = 0
         self.server: Message = {}
+        self.writer: TrialWriter | None = None
+
+    def attach_file(self, writer: TrialWriter) -> None:
+        """Keep the world and every frame in the trial's file, as they are sent."""
+        self.writer = writer
+        self.world_channel = writer.add_channel(DISPLAY_WORLD)
+        self.frame_channel = writer.add_channel(DISPLAY_FRAME)
+
+    def bus_channel(self) -> BusChannel:
+        """``/display/timing``, sampled at the logging rate."""
+        def sample() -> tuple[int, int, int, float | None]:
+            latest = self.latencies_ns[-1] / 1e6 if self.latencies_ns else None
+            return (self.sent, self.dropped, len(self.latencies_ns), latest)
+
+        return BusChannel(DISPLAY_TIMING, ("frames_sent", "frames_dropped", "frames_drawn",
+                                           "latency_ms"), source=sample)
 
     def start(self, ctx: TrialContext) -> None:
         self.bus = ctx.bus
@@ -87,6 +106,8 @@ class SceneStream(Component):
         self.leans = BIKE_LEAN in ctx.bus
         self.steers = BIKE_STEER in ctx.bus
         self.world_sent = self.sink.send_control(self.world)
+        if self.writer is not None:
+            self.writer.write_encoded(self.world_channel, 0, encode(self.world))
 
     def frame(self, tick: int) -> Message:
         """The scene at the time of tick ``tick + 1``, as a ``frame`` message."""
@@ -128,7 +149,10 @@ class SceneStream(Component):
         return self.patch
 
     def step(self, tick: int) -> None:
-        if self.sink.send_frame(encode(self.frame(tick))):
+        data = encode(self.frame(tick))
+        if self.writer is not None:
+            self.writer.write_encoded(self.frame_channel, self.stamp_ns(tick + 1), data)
+        if self.sink.send_frame(data):
             self.sent += 1
         else:
             self.dropped += 1

@@ -7,7 +7,7 @@ import operator
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import orjson
 
@@ -80,6 +80,18 @@ class BusChannel:
         """The channel that logs ``signals`` (all named ``prefix``…), each as the field of
         its name after the prefix."""
         return cls(spec, tuple(field_name(signal, prefix) for signal in signals), signals)
+
+
+@runtime_checkable
+class LoggedObserver(Protocol):
+    """An observer of the bus (the participant's view) that keeps channels of its own in the
+    trial's file: messages it writes itself, and one channel the recorder samples."""
+
+    def attach_file(self, writer: TrialWriter) -> None:
+        """Add its own channels to ``writer``, before the trial starts."""
+
+    def bus_channel(self) -> BusChannel:
+        """The channel the recorder samples at the logging rate."""
 
 
 class _Sampled:

@@ -27,7 +27,7 @@ from bikesim.hil.pacing import Pacer, timing_channel
 from bikesim.protocol.experiment import MotorcycleRiderSettings, RiderSettings
 from bikesim.protocol.load import LoadedExperiment, TrialPlan
 from bikesim.record.mcap import TrialWriter
-from bikesim.record.recorder import SceneSetup, TrialRecorder
+from bikesim.record.recorder import LoggedObserver, SceneSetup, TrialRecorder
 from bikesim.riders.critical_gap import CriticalGapParams, CriticalGapRider
 from bikesim.riders.motorcycle_controls import LaunchCruise, PathSteering, StraightPath
 from bikesim.riders.motorcycle_rider import CriticalGapMotorcyclist, MotorcyclistParams
@@ -321,6 +321,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
             traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego,
                                            keeps_run_out=writer is not None)
             platform = _platform(loaded, ridden.vehicle)
+            logged = [observer for observer in observers if isinstance(observer, LoggedObserver)]
             recorder = None if writer is None else TrialRecorder(
                 writer, 1.0 / experiment.output.log_rate_hz, sumo_step_s=step_ns / 1e9,
                 bike_signals=ridden.vehicle.writes, rider_signals=ridden.rider.writes,
@@ -330,7 +331,11 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                                  platform=platform is not None),
                 extra_channels=(*(unit.bus_channel() for unit in ridden.rig),
                                 *(() if platform is None else platform.bus_channels()),
-                                *(() if pacer is None else (timing_channel(pacer),))))
+                                *(() if pacer is None else (timing_channel(pacer),)),
+                                *(observer.bus_channel() for observer in logged)))
+            if writer is not None:
+                for observer in logged:
+                    observer.attach_file(writer)
             components = [
                 ridden.rider,
                 *ridden.rig,

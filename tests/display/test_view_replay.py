@@ -1,0 +1,102 @@
+"""``bikesim view``: the frames a replay serves are, tick for tick, those the live run sent."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+import orjson
+from websockets.sync.client import connect
+
+from bikesim.display.protocol import PROTOCOL, VERSION
+from bikesim.record.mcap import read_trial
+from tests.conftest import ROOT, run_cli
+from tests.display.live_run import live_run, one_trial_experiment
+
+
+class Subscriber:
+    """A renderer that keeps every message it is sent, until the trial's end."""
+
+    def __init__(self, url: str) -> None:
+        self.messages: list[dict[str, Any]] = []
+        self.raw: dict[int, bytes] = {}
+        self.scene = re.sub(r"^http://([^/]+)/view$", r"ws://\1/scene", url)
+        self.subscribed = threading.Event()
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+        assert self.subscribed.wait(30), "could not subscribe"
+
+    def _read(self) -> None:
+        with connect(self.scene) as connection:
+            connection.send(orjson.dumps({"type": "subscribe", "protocol": PROTOCOL,
+                                          "version": VERSION, "screen": "centre"}).decode())
+            self.subscribed.set()
+            for text in connection:
+                message = orjson.loads(text)
+                self.messages.append(message)
+                if message["type"] == "frame":
+                    self.raw[message["tick"]] = text.encode() if isinstance(text, str) else text
+                if message["type"] == "end":
+                    break
+
+    def wait(self, timeout: float = 120.0) -> None:
+        self.thread.join(timeout)
+        assert not self.thread.is_alive(), "no end message"
+
+    def kinds(self) -> list[str]:
+        return [m["type"] for m in self.messages]
+
+
+def test_a_replay_serves_the_frames_the_live_run_sent_tick_for_tick(tmp_path: Path) -> None:
+    experiment = one_trial_experiment(tmp_path)
+    with live_run(experiment, tmp_path / "runs", "--pace", "1") as run:
+        live = Subscriber(run.url)  # joins before the trial's first frame
+        live.wait()
+        assert run.wait() == 0, "".join(run.stderr)
+    trial = tmp_path / "runs" / "viewed" / "P01" / "trial-001.mcap"
+    assert live.kinds()[:2] == ["hello", "world"] and live.kinds()[-1] == "end"
+    process = subprocess.Popen([sys.executable, "-m", "bikesim", "view", str(trial), "--port",
+                                "127.0.0.1:0", "--speed", "4"], cwd=ROOT, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               env=dict(os.environ, COLUMNS="200"))
+    try:
+        assert process.stdout is not None
+        first = process.stdout.readline()
+        match = re.search(r"at (http://\S+/view)", first)
+        assert match is not None, first
+        replayed = Subscriber(match.group(1))
+        replayed.wait()
+        out, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, err
+    logged = {m["tick"]: orjson.dumps(m) for _, m in
+              read_trial(trial, ["/display/frame"]).messages["/display/frame"]}
+    assert len(logged) > 300  # seven seconds at 58.8 Hz
+    # The replay serves every frame the run sent, byte for byte; the live renderer, which
+    # joined as the session started, saw the same bytes at the same ticks (all of them, but
+    # for the few a busy machine may make the server skip: it never queues for a renderer).
+    assert replayed.raw == logged
+    assert len(live.raw) >= 0.95 * len(logged)
+    assert all(live.raw[tick] == logged[tick] for tick in live.raw)
+    worlds = [m for m in replayed.messages if m["type"] == "world"]
+    assert worlds == [m for m in live.messages if m["type"] == "world"]
+    ends = [m for m in replayed.messages if m["type"] == "end"]
+    assert ends[0]["outcome"] == "cleared"
+    assert f"played {len(logged)} frames" in out
+
+
+def test_a_trial_run_without_a_view_has_none_to_replay(tmp_path: Path) -> None:
+    experiment = one_trial_experiment(tmp_path)
+    assert run_cli("run", experiment, "--out", tmp_path / "runs").returncode == 0
+    trial = tmp_path / "runs" / "viewed" / "P01" / "trial-001.mcap"
+    result = run_cli("view", trial, "--port", "127.0.0.1:0")
+    assert result.returncode == 2
+    (line,) = result.stderr.strip().splitlines()
+    assert "run without --view" in line and str(trial) in line
