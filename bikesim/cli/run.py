@@ -52,6 +52,10 @@ def run(
              "http://HOST:PORT/view in a browser (HOST defaults to 127.0.0.1, e.g. --view 8766). "
              "Needs --realtime, or --pace 1 to watch a synthetic rider; settings in the "
              "experiment's display section.")] = None,
+    live: Annotated[str | None, typer.Option(
+        help="Publish each trial's channels as it runs at [HOST:]PORT (the Foxglove SDK's "
+             "WebSocket server), for Foxglove or Lichtblick: open ws://HOST:PORT there, with "
+             "the shipped layout bikesim/review/foxglove-layout.json.")] = None,
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial.
 
@@ -59,7 +63,7 @@ def run(
     from bikesim.session.runner import SessionRequest, run_session
 
     request = SessionRequest(file, participant, out, pace, new_session, realtime, rig,
-                             rehearsal_watchdog_ms, view)
+                             rehearsal_watchdog_ms, view, live)
     guarded(lambda: run_session(request, TerminalReport()))
 
 

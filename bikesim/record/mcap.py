@@ -95,11 +95,17 @@ class TrialWriter:
     again. ``log_time`` is simulation time in ns since the trial started.
     """
 
-    def __init__(self, final_path: Path, working_path: Path | None = None) -> None:
-        """``working_path``: where the file grows until finished (``<final>.partial``)."""
+    def __init__(self, final_path: Path, working_path: Path | None = None, *,
+                 live: tuple[str, int] | None = None) -> None:
+        """``working_path``: where the file grows until finished (``<final>.partial``);
+        ``live``: (host, port) where the Foxglove SDK's WebSocket server publishes every
+        message as it is written, for Foxglove or Lichtblick to show the trial as it runs
+        (the server lives as long as the file is open)."""
         self.final_path = final_path
         self.partial = working_path if working_path is not None else partial_path(final_path)
         self._context = foxglove.Context()
+        self._live = live
+        self._server: Any = None
         self._writer: Any = None
         self._channels: list[Any] = []
         self._fsync: _BackgroundFsync | None = None
@@ -112,6 +118,14 @@ class TrialWriter:
         self._writer = foxglove.open_mcap(self.partial, context=self._context,
                                           writer_options=options)
         self._fsync = _BackgroundFsync(self.partial)
+        if self._live is not None:
+            host, port = self._live
+            try:
+                self._server = foxglove.start_server(name="bikesim", host=host, port=port,
+                                                     context=self._context)
+            except Exception as exc:  # the SDK raises its own error types
+                self.finish(complete=False)
+                raise BikesimError(f"cannot serve the live view at {host}:{port}: {exc}") from None
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
@@ -161,6 +175,9 @@ class TrialWriter:
         assert self._fsync is not None
         for channel in self._channels:
             channel.close()
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
         self._writer.close()
         self._fsync.drain()
         _fsync_path(self.partial)

@@ -41,7 +41,9 @@ class SessionRequest:
     tick paced to the wall clock; ``rig``: ``udp://HOST:PORT`` of the rig the participant
     rides (needs ``realtime``); ``rehearsal_watchdog_ms``: a rehearsal's watchdog [ms] instead
     of the experiment's ``rig.link.watchdog``; ``view``: ``[HOST:]PORT`` where the
-    participant's view is served (:mod:`bikesim.display`), needs ``realtime`` or ``pace``."""
+    participant's view is served (:mod:`bikesim.display`), needs ``realtime`` or ``pace``;
+    ``live``: ``[HOST:]PORT`` where each trial's channels are published for Foxglove as it
+    runs."""
 
     experiment: Path
     participant: str | None = None
@@ -52,6 +54,7 @@ class SessionRequest:
     rig: str | None = None
     rehearsal_watchdog_ms: float | None = None
     view: str | None = None
+    live: str | None = None
 
     def check(self) -> None:
         """Refuse options that do not go together, before the experiment is read."""
@@ -73,6 +76,10 @@ class SessionRequest:
                 raise InputError("a view is watched in time: add --realtime, or --pace 1 to watch "
                                  "a synthetic rider", field="--view", value=self.view,
                                  has_value=True)
+        if self.live is not None:
+            from bikesim.display.link import parse_view_address
+
+            parse_view_address(self.live, "--live")
         if self.pace is not None and self.realtime:
             raise InputError("goes with --realtime, which paces every tick at real time; give one",
                              field="--pace", value=self.pace, has_value=True)
@@ -165,6 +172,9 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             # Bound before anything is written: a port in use is bad input.
             view = links.enter_context(ViewServer(request.view))
             report.notice(f"participant's view at {view.url}")
+        live = None if request.live is None else _live_address(request.live)
+        if live is not None:
+            report.notice(f"live channels for Foxglove at ws://{live[0]}:{live[1]} while a trial runs")
         with participant_lock(root):
             # Everything is decided before anything is written: a refusal changes nothing.
             session_plan = prepare_session(root, study, new_session=request.new_session)
@@ -179,10 +189,22 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             if request.realtime:
                 warm_up(ridden, plans[0], who)
             runs = _Trials(request, ridden, who, plans, connection, view, report)
+            runs.live = live
             for plan in plans:
                 if plan.index in session_plan.to_run:
                     runs.run(plan, session_plan.folder, session)
             report.session_finished(session_plan.folder)
+
+
+def _live_address(address: str) -> tuple[str, int]:
+    """(host, port) for the trials' live servers, checked free before anything is written;
+    port 0 becomes one free port, the same for every trial."""
+    from bikesim.display.link import listening_socket
+
+    probe = listening_socket(address, "--live")
+    host, port = probe.getsockname()[:2]
+    probe.close()
+    return host, port
 
 
 def _rig_connection(request: SessionRequest, loaded: LoadedExperiment) -> tuple[RigConnection, str]:
@@ -218,6 +240,7 @@ class _Trials:
                  view: ViewServer | None, report: SessionReport) -> None:
         self.request, self.ridden, self.participant = request, ridden, participant
         self.plans, self.connection, self.view, self.report = plans, connection, view, report
+        self.live: tuple[str, int] | None = None
 
     def run(self, plan: TrialPlan, folder: Path, session: SessionLog) -> None:
         """Run ``plan`` into its file in ``folder``; raise when it was aborted."""
@@ -242,7 +265,7 @@ class _Trials:
             observers = (*observers, scene_stream(self.ridden, plan, self.participant, self.view))
         result = run_trial(self.ridden, plan, self.participant, path, pace=self.request.pace,
                            pacer=pacer, controls=None if connection is None else connection.rider,
-                           observers=observers)
+                           observers=observers, live=self.live)
         # Told before the log is appended to, so that a log that cannot be written still
         # leaves the operator the trial's timing.
         self.report.trial_finished(plan.index, result.summary)

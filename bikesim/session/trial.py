@@ -254,7 +254,8 @@ def _attach_network(writer: TrialWriter, out_file: Path, network: bytes, sha256:
 
 def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_file: Path | None,
               *, pace: float | None = None, pacer: Pacer | None = None,
-              controls: Controls | None = None, observers: Sequence[Component] = ()) -> TrialResult:
+              controls: Controls | None = None, observers: Sequence[Component] = (),
+              live: tuple[str, int] | None = None) -> TrialResult:
     """Run one trial into ``out_file``; the file is finished whatever happens.
 
     ``out_file`` None: no file and no recording at all, only the summary (batch studies
@@ -264,7 +265,8 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
     participant's controls instead of the synthetic rider (a rig over the device link,
     :meth:`bikesim.hil.connect.RigConnection.rider`, or a script); a link's platform is
     brought home over it after the trial. ``observers``: components that only read the bus
-    (the operator's view)."""
+    (the operator's view). ``live``: (host, port) where the trial's channels are published
+    as they are written, for Foxglove (:class:`~bikesim.record.mcap.TrialWriter`)."""
     experiment = loaded.experiment
     scenario = loaded.scenario
     clock = loaded.clock
@@ -296,7 +298,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         "wall_clock_start": started,
     }
     with contextlib.ExitStack() as stack:
-        writer = None if out_file is None else stack.enter_context(TrialWriter(out_file))
+        writer = None if out_file is None else stack.enter_context(TrialWriter(out_file, live=live))
         if writer is not None and out_file is not None:
             # What a colleague needs to re-run the trial goes first, so that even a file
             # cut short by a crash carries it (see `bikesim recover`).
