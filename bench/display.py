@@ -1,0 +1,136 @@
+"""What the participant's view costs the 1 kHz loop, and how late its picture is.
+
+Runs, ``--repeats`` times and alternating, the same real-time trial of
+``experiments/demo-realtime.yaml`` (1 kHz loop, SUMO, the SJTU pedal unit and the Stewart
+platform on the rig link) against ``bikesim virtual-rig`` on loopback, whose scripted rider
+waits ``--seconds`` − 5 s at the kerb and then crosses: once with no view, once with the view
+server and a headless Chromium (Debian's, software WebGL through SwiftShader, ``--width`` ×
+``--height``) drawing the first-person view. The trial is preceded by one unpaced warm-up,
+as ``bikesim run --realtime`` does.
+
+Prints JSON: for the trials without and with the view, the medians over repeats of the
+loop's lateness p50, p99 and maximum [µs], its overruns and overrun share; for the view,
+the medians of the latency from the loop sending a frame to the browser drawing it (p50,
+p99, max [ms], as the page reports it on the loop's clock), the frames drawn per second and
+the frames sent, dropped and drawn; and the rise in overrun share, in percentage points.
+
+    python bench/display.py [--repeats N] [--seconds S] [--width W --height H]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from playwright.sync_api import sync_playwright
+
+from bikesim.display.link import ViewServer
+from bikesim.hil.component import ScriptedRider
+from bikesim.hil.connect import RigConnection
+from bikesim.hil.pacing import Pacer
+from bikesim.hil.protocol import DeviceLimits
+from bikesim.hil.script import load_script
+from bikesim.hil.virtual_rig import spawn
+from bikesim.protocol.load import load_experiment
+from bikesim.session.trial import run_trial
+from bikesim.session.view import scene_stream
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from tests.display.browser import CHROMIUM_ARGS, chromium_path  # noqa: E402
+
+EXPERIMENT = ROOT / "experiments" / "demo-realtime.yaml"
+
+
+def _median(values: list[Any]) -> float | None:
+    present = [v for v in values if v is not None]
+    return round(statistics.median(present), 3) if present else None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--width", type=int, default=800)
+    parser.add_argument("--height", type=int, default=450)
+    args = parser.parse_args()
+    loaded = load_experiment(EXPERIMENT)
+    experiment = loaded.experiment
+    assert experiment.rig is not None and experiment.platform is not None
+    plan = dataclasses.replace(loaded.trials[0], timeout=args.seconds + 30.0)
+    limits = DeviceLimits.from_rig(experiment.rig, experiment.platform.to_config())
+    results: dict[str, list[dict[str, Any]]] = {"off": [], "on": []}
+    with tempfile.TemporaryDirectory() as temporary, sync_playwright() as playwright:
+        folder = Path(temporary)
+        script_file = folder / "rider.csv"
+        go = args.seconds - 5.0  # the crossing takes about 4 s
+        script_file.write_text("time,pedal_torque,front_brake,rear_brake,handlebar_angle\n"
+                               f"0,0,0,0,0\n{go},0,0,0,0\n{go + 0.001},30,0,0,0\n")
+        script = load_script(script_file)
+
+        def controls(wiring: Any, dt: float) -> ScriptedRider:
+            return ScriptedRider(script, experiment.rig.link, dt, wiring)  # type: ignore[union-attr]
+
+        run_trial(loaded, plan, "P01", None, controls=controls)  # the warm-up
+        browser = playwright.chromium.launch(executable_path=str(chromium_path()), headless=True,
+                                             args=CHROMIUM_ARGS)
+        for repeat in range(args.repeats):
+            for mode in (("off", "on") if repeat % 2 == 0 else ("on", "off")):
+                with spawn(folder, EXPERIMENT, "--rider", str(script_file)) as rig, \
+                        RigConnection(rig.address, experiment.rig.link, limits) as connection, \
+                        ViewServer("127.0.0.1:0") as server:
+                    observers = []
+                    page = None
+                    if mode == "on":
+                        page = browser.new_page(viewport={"width": args.width,
+                                                          "height": args.height})
+                        page.goto(server.url)
+                        page.wait_for_function("window.bikesimView.state().connected")
+                        observers.append(scene_stream(loaded, plan, "P01", server))
+                    pacer = Pacer(loaded.clock.dt)
+                    result = run_trial(loaded, plan, "P01", folder / f"trial-{mode}-{repeat}.mcap",
+                                       pacer=pacer, controls=connection.rider, observers=observers)
+                    if page is not None:
+                        page.close()
+                timing = pacer.summary()
+                results[mode].append({"timing": timing, "display": result.summary.get("display"),
+                                      "outcome": result.summary["outcome"]})
+                print(f"{mode}: {result.summary['outcome']}, overruns {timing.overruns} of "
+                      f"{timing.ticks}, lateness p99 {timing.lateness_p99 * 1e6:.0f} µs"
+                      + ("" if mode == "off" else
+                         f", latency p99 {result.summary['display']['latency_p99_ms']} ms, "
+                         f"{result.summary['display']['fps']:.1f} fps"), file=sys.stderr)
+        browser.close()
+
+    def loop(mode: str) -> dict[str, Any]:
+        timings = [r["timing"] for r in results[mode]]
+        return {"lateness_p50_us": _median([t.lateness_p50 * 1e6 for t in timings]),
+                "lateness_p99_us": _median([t.lateness_p99 * 1e6 for t in timings]),
+                "lateness_max_us": _median([t.lateness_max * 1e6 for t in timings]),
+                "overruns": _median([t.overruns for t in timings]),
+                "overrun_share_pct": _median([100 * t.overrun_share for t in timings]),
+                "ticks": _median([t.ticks for t in timings]),
+                "outcomes": [r["outcome"] for r in results[mode]]}
+
+    shown = [r["display"] for r in results["on"]]
+    off, on = loop("off"), loop("on")
+    print(json.dumps({
+        "experiment": experiment.name, "repeats": args.repeats, "loop_hz": round(1 / loaded.clock.dt),
+        "viewport": [args.width, args.height], "browser": "Chromium, SwiftShader (software WebGL)",
+        "view_off": off, "view_on": on,
+        "overrun_rise_pp": (None if on["overrun_share_pct"] is None or off["overrun_share_pct"] is None
+                            else round(on["overrun_share_pct"] - off["overrun_share_pct"], 4)),
+        "view": {key: _median([d[key] for d in shown]) for key in (
+            "latency_p50_ms", "latency_p99_ms", "latency_max_ms", "fps", "rate_hz",
+            "frames_sent", "frames_dropped", "frames_drawn", "frames_skipped_by_server")},
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()
