@@ -20,7 +20,6 @@ the frames sent, dropped and drawn; and the rise in overrun share, in percentage
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import statistics
 import sys
@@ -29,23 +28,18 @@ from pathlib import Path
 from typing import Any
 
 from playwright.sync_api import sync_playwright
+from realtime import EXPERIMENT, Rehearsal
 
 from bikesim.display.link import ViewServer
-from bikesim.hil.component import ScriptedRider
 from bikesim.hil.connect import RigConnection
 from bikesim.hil.pacing import Pacer
-from bikesim.hil.protocol import DeviceLimits
-from bikesim.hil.script import load_script
 from bikesim.hil.virtual_rig import spawn
-from bikesim.protocol.load import load_experiment
 from bikesim.session.trial import run_trial
 from bikesim.session.view import scene_stream
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from tests.display.browser import CHROMIUM_ARGS, chromium_path  # noqa: E402
-
-EXPERIMENT = ROOT / "experiments" / "demo-realtime.yaml"
 
 
 def _median(values: list[Any]) -> float | None:
@@ -60,30 +54,19 @@ def main() -> None:
     parser.add_argument("--width", type=int, default=800)
     parser.add_argument("--height", type=int, default=450)
     args = parser.parse_args()
-    loaded = load_experiment(EXPERIMENT)
-    experiment = loaded.experiment
-    assert experiment.rig is not None and experiment.platform is not None
-    plan = dataclasses.replace(loaded.trials[0], timeout=args.seconds + 30.0)
-    limits = DeviceLimits.from_rig(experiment.rig, experiment.platform.to_config())
     results: dict[str, list[dict[str, Any]]] = {"off": [], "on": []}
     with tempfile.TemporaryDirectory() as temporary, sync_playwright() as playwright:
         folder = Path(temporary)
-        script_file = folder / "rider.csv"
-        go = args.seconds - 5.0  # the crossing takes about 4 s
-        script_file.write_text("time,pedal_torque,front_brake,rear_brake,handlebar_angle\n"
-                               f"0,0,0,0,0\n{go},0,0,0,0\n{go + 0.001},30,0,0,0\n")
-        script = load_script(script_file)
-
-        def controls(wiring: Any, dt: float) -> ScriptedRider:
-            return ScriptedRider(script, experiment.rig.link, dt, wiring)  # type: ignore[union-attr]
-
-        run_trial(loaded, plan, "P01", None, controls=controls)  # the warm-up
+        rehearsal = Rehearsal.in_folder(folder, args.seconds)
+        loaded, plan = rehearsal.loaded, rehearsal.plan
+        experiment = loaded.experiment
+        rehearsal.warm_up()
         browser = playwright.chromium.launch(executable_path=str(chromium_path()), headless=True,
                                              args=CHROMIUM_ARGS)
         for repeat in range(args.repeats):
             for mode in (("off", "on") if repeat % 2 == 0 else ("on", "off")):
-                with spawn(folder, EXPERIMENT, "--rider", str(script_file)) as rig, \
-                        RigConnection(rig.address, experiment.rig.link, limits) as connection, \
+                with spawn(folder, EXPERIMENT, "--rider", str(rehearsal.script_file)) as rig, \
+                        RigConnection(rig.address, rehearsal.link, rehearsal.limits) as connection, \
                         ViewServer("127.0.0.1:0") as server:
                     observers = []
                     page = None

@@ -32,7 +32,9 @@ from bikesim.hil.pacing import Pacer, TimingSummary, paced_floor
 from bikesim.hil.protocol import DeviceLimits
 from bikesim.hil.script import load_script
 from bikesim.hil.virtual_rig import spawn
-from bikesim.protocol.load import load_experiment
+from bikesim.protocol.load import LoadedExperiment, load_experiment
+from bikesim.protocol.planning import TrialPlan
+from bikesim.rig.settings import LinkSettings
 from bikesim.session.trial import run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,35 +52,62 @@ def _micro(summaries: list[TimingSummary]) -> dict[str, float]:
     }
 
 
+@dataclasses.dataclass(frozen=True)
+class Rehearsal:
+    """The demo's real-time trial lasting about ``seconds``, its rig's limits, and the
+    virtual rig's rider script in a folder: it waits ``seconds`` − 5 s, then crosses."""
+
+    loaded: LoadedExperiment
+    plan: TrialPlan
+    limits: DeviceLimits
+    script_file: Path
+
+    @classmethod
+    def in_folder(cls, folder: Path, seconds: float) -> Rehearsal:
+        loaded = load_experiment(EXPERIMENT)
+        experiment = loaded.experiment
+        assert experiment.rig is not None and experiment.platform is not None
+        plan = dataclasses.replace(loaded.trials[0], timeout=seconds + 30.0)
+        limits = DeviceLimits.from_rig(experiment.rig, experiment.platform.to_config())
+        script_file = folder / "rider.csv"
+        go = seconds - 5.0  # the crossing takes about 4 s
+        script_file.write_text("time,pedal_torque,front_brake,rear_brake,handlebar_angle\n"
+                               f"0,0,0,0,0\n{go},0,0,0,0\n{go + 0.001},30,0,0,0\n")
+        return cls(loaded, plan, limits, script_file)
+
+    @property
+    def link(self) -> LinkSettings:
+        rig = self.loaded.experiment.rig
+        assert rig is not None
+        return rig.link
+
+    def warm_up(self) -> None:
+        """One unpaced run with the script as the rider, as ``bikesim run --realtime`` does."""
+        script = load_script(self.script_file)
+        run_trial(self.loaded, self.plan, "P01", None, controls=lambda wiring, dt: ScriptedRider(
+            script, self.link, dt, wiring))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--seconds", type=float, default=60.0)
     args = parser.parse_args()
-    loaded = load_experiment(EXPERIMENT)
-    experiment = loaded.experiment
-    assert experiment.rig is not None and experiment.platform is not None
-    plan = dataclasses.replace(loaded.trials[0], timeout=args.seconds + 30.0)
-    limits = DeviceLimits.from_rig(experiment.rig, experiment.platform.to_config())
     trials: list[TimingSummary] = []
     floors: list[TimingSummary] = []
     round_trips: list[dict[str, Any]] = []
     links: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as temporary:
         folder = Path(temporary)
-        script_file = folder / "rider.csv"
-        go = args.seconds - 5.0  # the crossing takes about 4 s
-        script_file.write_text("time,pedal_torque,front_brake,rear_brake,handlebar_angle\n"
-                               f"0,0,0,0,0\n{go},0,0,0,0\n{go + 0.001},30,0,0,0\n")
-        script = load_script(script_file)
-        run_trial(loaded, plan, "P01", None, controls=lambda wiring, dt: ScriptedRider(
-            script, experiment.rig.link, dt, wiring))  # type: ignore[union-attr]  # warm-up
+        rehearsal = Rehearsal.in_folder(folder, args.seconds)
+        loaded, experiment = rehearsal.loaded, rehearsal.loaded.experiment
+        rehearsal.warm_up()
         for repeat in range(args.repeats):
-            with spawn(folder, EXPERIMENT, "--rider", str(script_file)) as rig, \
-                    RigConnection(rig.address, experiment.rig.link, limits) as connection:
+            with spawn(folder, EXPERIMENT, "--rider", str(rehearsal.script_file)) as rig, \
+                    RigConnection(rig.address, rehearsal.link, rehearsal.limits) as connection:
                 pacer = Pacer(loaded.clock.dt)
-                result = run_trial(loaded, plan, "P01", folder / f"trial-{repeat}.mcap", pacer=pacer,
-                                   controls=connection.rider)
+                result = run_trial(loaded, rehearsal.plan, "P01", folder / f"trial-{repeat}.mcap",
+                                   pacer=pacer, controls=connection.rider)
             trials.append(pacer.summary())
             links.append({**result.summary["rig_link"], "outcome": result.summary["outcome"],
                           "duration_s": result.summary["duration"]})
@@ -91,7 +120,7 @@ def main() -> None:
 
     print(json.dumps({
         "experiment": experiment.name, "repeats": args.repeats, "loop_hz": round(1 / loaded.clock.dt),
-        "link_hz": experiment.rig.link.rate_hz,
+        "link_hz": rehearsal.link.rate_hz,
         "trial": trial, "floor": floor,
         "p99_vs_floor": round(trial["lateness_p99_us"] / max(floor["lateness_p99_us"], 1e-3), 3),
         "round_trip": {"p50_us": median("round_trip_p50_us"), "p99_us": median("round_trip_p99_us"),
