@@ -18,7 +18,8 @@ import select
 import socket
 import subprocess
 import sys
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from types import TracebackType
 from typing import IO, Final, Self
 
@@ -81,19 +82,22 @@ class ViewServer:
 
     def __enter__(self) -> Self:
         listener = listening_socket(self.address, self.option)
+        frames = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        frames.bind(("127.0.0.1", 0))
+        frames.setblocking(False)
         try:
             self.process = subprocess.Popen(
-                [sys.executable, "-m", "bikesim.display.server", "--http-fd", str(listener.fileno())],
+                [sys.executable, "-m", "bikesim.display.server", "--http-fd", str(listener.fileno()),
+                 "--report-to", str(frames.getsockname()[1])],
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, pass_fds=(listener.fileno(),))
             host, port = listener.getsockname()[:2]
         finally:
             listener.close()  # the server holds its own copy
         try:
             ready = self._ready_line()
-            frames = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            frames.setblocking(False)
             frames.connect(("127.0.0.1", int(ready["udp_port"])))
         except BaseException:
+            frames.close()
             self.close()
             raise
         self._frames = frames
@@ -168,6 +172,21 @@ class ViewServer:
         except (BrokenPipeError, OSError):
             return False
         return True
+
+    def wait_for_renderer(self, waiting: Callable[[], object]) -> None:
+        """Return once the server reports a renderer (a page showing the view); ``waiting()``
+        is called once if none has joined yet."""
+        told = False
+        while True:
+            if any(message.get("type") == "server" and message.get("renderers", 0) > 0
+                   for message in self.feedback()):
+                return
+            if self.process is None or self.process.poll() is not None:
+                raise BikesimError("the view server stopped before a renderer joined")
+            if not told:
+                waiting()
+                told = True
+            time.sleep(0.05)
 
     def feedback(self) -> Iterator[Message]:
         """What the renderers and the server reported since the last call (non-blocking)."""

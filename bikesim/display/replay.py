@@ -12,15 +12,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import Any
 
 from bikesim.display.channels import DISPLAY_FRAME, DISPLAY_WORLD
 from bikesim.display.link import ViewServer
 from bikesim.display.protocol import Message, encode, end_message
 from bikesim.errors import InputError
 from bikesim.record.mcap import read_trial
-
-RENDERER_POLL_S: Final = 0.05
 
 
 @dataclass(frozen=True)
@@ -57,8 +55,8 @@ def replay(path: Path, address: str, speed: float, *, ready: Callable[[str], Any
     recording = read_recording(path)
     with ViewServer(address, "--port") as server:
         ready(server.url)
+        server.wait_for_renderer(waiting)
         server.send_control(recording.world)
-        _wait_for_a_renderer(server, recording.frames[:1], waiting)
         start = time.monotonic()
         first = recording.frames[0]["t"] if recording.frames else 0.0
         for frame in recording.frames:
@@ -71,23 +69,3 @@ def replay(path: Path, address: str, speed: float, *, ready: Callable[[str], Any
         last_tick = recording.frames[-1]["tick"] if recording.frames else 0
         server.send_control(end_message(last_tick, recording.outcome))
     return len(recording.frames)
-
-
-def _wait_for_a_renderer(server: ViewServer, still: list[Message],
-                         waiting: Callable[[], Any]) -> None:
-    """Show the first frame, again every second (the server answers the address its frames
-    come from), until the server reports a renderer."""
-    told = False
-    next_still = 0.0
-    while True:
-        if time.monotonic() >= next_still:
-            for frame in still:
-                server.send_frame(encode(frame))
-            next_still = time.monotonic() + 1.0
-        for message in server.feedback():
-            if message.get("type") == "server" and message.get("renderers", 0) > 0:
-                return
-        if not told:
-            waiting()
-            told = True
-        time.sleep(RENDERER_POLL_S)

@@ -301,6 +301,7 @@ class ViewServer:
         if self.world is not None:
             renderer.send_in_order(self.world, after_pending_frame=False)
         self.renderers.add(renderer)
+        self.report_counts()  # the loop may be waiting for its first renderer
         return renderer
 
     def _renderer_message(self, renderer: Renderer, message: str | bytes) -> None:
@@ -364,8 +365,10 @@ async def _report_periodically(server: ViewServer) -> None:
         server.report_counts()
 
 
-async def run(http_socket: socket.socket) -> None:
+async def run(http_socket: socket.socket, report_to: int | None = None) -> None:
     view = ViewServer()
+    if report_to is not None:  # the loop's socket, known before its first frame
+        view.frame_source = ("127.0.0.1", report_to)
     loop = asyncio.get_running_loop()
     udp, _ = await loop.create_datagram_endpoint(lambda: _FrameDatagrams(view),
                                                  local_addr=("127.0.0.1", 0))
@@ -410,6 +413,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                        help="an inherited TCP socket, already bound and listening")
     where.add_argument("--http", type=_parse_host_port, metavar="HOST:PORT",
                        help="bind and listen on HOST:PORT instead")
+    parser.add_argument("--report-to", type=int, metavar="PORT",
+                        help="the loop's UDP port on 127.0.0.1, to report to before its first "
+                             "frame (by default: where the frames come from)")
     args = parser.parse_args(argv)
     # The session ends by closing stdin; Ctrl-C in the operator's terminal is the loop's to
     # handle, and must not kill the view before the trial is saved.
@@ -418,7 +424,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         http_socket = socket.socket(fileno=args.http_fd)
     else:
         http_socket = socket.create_server(args.http)
-    asyncio.run(run(http_socket))
+    asyncio.run(run(http_socket, args.report_to))
     return 0
 
 

@@ -185,6 +185,10 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
                 return
             session = start_session(session_plan, study)
             report.session_started(experiment.name, who, session_plan.number)
+            if view is not None:
+                # No trial before the participant can see it.
+                view.wait_for_renderer(lambda: report.notice(
+                    f"waiting for the participant's view: open {view.url} (Ctrl-C to stop)"))
             ridden = loaded.for_participant(who)  # the participant's own bicycle and mass
             if request.realtime:
                 warm_up(ridden, plans[0], who)

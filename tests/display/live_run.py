@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import subprocess
@@ -12,7 +13,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
+import orjson
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
+
+from bikesim.display.protocol import PROTOCOL, VERSION
 from tests.conftest import ROOT, TWO_LANE_STREET
 
 ARRIVAL_S = 2.0
@@ -58,7 +65,8 @@ class LiveRun:
 
 @contextmanager
 def live_run(experiment: Path, out: Path, *options: str) -> Iterator[LiveRun]:
-    """``bikesim run EXPERIMENT --out OUT --view 127.0.0.1:0 OPTIONS``, once it serves."""
+    """``bikesim run EXPERIMENT --out OUT --view 127.0.0.1:0 OPTIONS``, once it serves (its
+    first trial starts when a renderer has joined)."""
     process = subprocess.Popen(
         [sys.executable, "-m", "bikesim", "run", str(experiment), "--out", str(out),
          "--view", "127.0.0.1:0", *options],
@@ -90,3 +98,42 @@ def live_run(experiment: Path, out: Path, *options: str) -> Iterator[LiveRun]:
         if process.poll() is None:
             process.kill()
         process.wait()
+
+
+class Subscriber:
+    """A renderer that keeps every message it is sent, until the trial's end."""
+
+    def __init__(self, url: str) -> None:
+        self.messages: list[dict[str, Any]] = []
+        self.raw: dict[int, bytes] = {}
+        self.scene = re.sub(r"^http://([^/]+)/view$", r"ws://\1/scene", url)
+        self.subscribed = threading.Event()
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+        assert self.subscribed.wait(30), "could not subscribe"
+
+    def _read(self) -> None:
+        with contextlib.suppress(ConnectionClosed), connect(self.scene) as connection:
+            connection.send(orjson.dumps({"type": "subscribe", "protocol": PROTOCOL,
+                                          "version": VERSION, "screen": "centre"}).decode())
+            self.subscribed.set()
+            for text in connection:
+                message = orjson.loads(text)
+                self.messages.append(message)
+                if message["type"] == "frame":
+                    self.raw[message["tick"]] = text.encode() if isinstance(text, str) else text
+                if message["type"] == "end":
+                    break
+
+    def wait(self, timeout: float = 120.0) -> None:
+        self.thread.join(timeout)
+        assert not self.thread.is_alive(), "no end message"
+
+    def wait_for_frames(self, count: int, timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        while len(self.raw) < count:
+            assert time.monotonic() < deadline and self.thread.is_alive(), "no frames came"
+            time.sleep(0.02)
+
+    def kinds(self) -> list[str]:
+        return [m["type"] for m in self.messages]

@@ -13,7 +13,7 @@ import orjson
 from websockets.sync.client import connect
 
 from bikesim.record.mcap import read_trial
-from tests.display.live_run import live_run, one_trial_experiment
+from tests.display.live_run import Subscriber, live_run, one_trial_experiment
 
 SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
 """What a client offers: the protocol's original name and the one the Foxglove SDK (0.30)
@@ -42,6 +42,7 @@ def test_a_client_receives_the_advertised_channels_and_their_messages_during_a_t
     experiment = one_trial_experiment(tmp_path)
     port = _free_port()
     with live_run(experiment, tmp_path / "runs", "--pace", "1", "--live", f"127.0.0.1:{port}") as run:
+        Subscriber(run.url)  # a view, for which the first trial starts
         connection = _connect_while_the_trial_runs(port, time.monotonic() + 30)
         with connection:
             assert connection.subprotocol == "foxglove.sdk.v1"

@@ -6,50 +6,13 @@ import os
 import re
 import subprocess
 import sys
-import threading
 from pathlib import Path
-from typing import Any
 
 import orjson
-from websockets.sync.client import connect
 
-from bikesim.display.protocol import PROTOCOL, VERSION
 from bikesim.record.mcap import read_trial
 from tests.conftest import ROOT, run_cli
-from tests.display.live_run import live_run, one_trial_experiment
-
-
-class Subscriber:
-    """A renderer that keeps every message it is sent, until the trial's end."""
-
-    def __init__(self, url: str) -> None:
-        self.messages: list[dict[str, Any]] = []
-        self.raw: dict[int, bytes] = {}
-        self.scene = re.sub(r"^http://([^/]+)/view$", r"ws://\1/scene", url)
-        self.subscribed = threading.Event()
-        self.thread = threading.Thread(target=self._read, daemon=True)
-        self.thread.start()
-        assert self.subscribed.wait(30), "could not subscribe"
-
-    def _read(self) -> None:
-        with connect(self.scene) as connection:
-            connection.send(orjson.dumps({"type": "subscribe", "protocol": PROTOCOL,
-                                          "version": VERSION, "screen": "centre"}).decode())
-            self.subscribed.set()
-            for text in connection:
-                message = orjson.loads(text)
-                self.messages.append(message)
-                if message["type"] == "frame":
-                    self.raw[message["tick"]] = text.encode() if isinstance(text, str) else text
-                if message["type"] == "end":
-                    break
-
-    def wait(self, timeout: float = 120.0) -> None:
-        self.thread.join(timeout)
-        assert not self.thread.is_alive(), "no end message"
-
-    def kinds(self) -> list[str]:
-        return [m["type"] for m in self.messages]
+from tests.display.live_run import Subscriber, live_run, one_trial_experiment
 
 
 def test_a_replay_serves_the_frames_the_live_run_sent_tick_for_tick(tmp_path: Path) -> None:

@@ -5,9 +5,13 @@ never the trial."""
 from __future__ import annotations
 
 import os
+import re
 import signal
+import subprocess
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -16,13 +20,29 @@ import numpy as np
 from bikesim.display.camera import Camera
 from bikesim.foundation.streams import VEHICLE_TYPES
 from bikesim.record.mcap import read_trial
-from tests.conftest import run_cli
+from tests.conftest import ROOT, run_cli
 from tests.display.browser import VIEWPORT, BrowserPage, chromium, open_page
-from tests.display.live_run import ARRIVAL_S, live_run, one_trial_experiment
+from tests.display.live_run import ARRIVAL_S, Subscriber, live_run, one_trial_experiment
 
 __all__ = ["chromium", "open_page"]  # the fixtures
 
 RED = np.array(VEHICLE_TYPES["car"].colour)
+
+
+@contextmanager
+def replaying(trial: Path) -> Iterator[str]:
+    """``bikesim view TRIAL`` on a free port, and the address it serves."""
+    process = subprocess.Popen([sys.executable, "-m", "bikesim", "view", str(trial), "--port",
+                                "127.0.0.1:0"], cwd=ROOT, text=True, stdout=subprocess.PIPE,
+                               stderr=subprocess.DEVNULL, env=dict(os.environ, COLUMNS="200"))
+    try:
+        assert process.stdout is not None
+        match = re.search(r"at (http://\S+/view)", process.stdout.readline())
+        assert match is not None
+        yield match.group(1)
+    finally:
+        process.kill()
+        process.wait()
 
 
 def _summary(path: Path) -> dict[str, Any]:
@@ -33,16 +53,11 @@ def _events(path: Path) -> list[dict[str, Any]]:
     return [m for _, m in read_trial(path, ["/trial/events"]).messages["/trial/events"]]
 
 
-def _held(view: BrowserPage, at_least_t: float) -> tuple[dict[str, Any], np.ndarray]:
-    """The page paused on the first frame drawn at or after ``at_least_t`` [s]: its state
-    and its picture."""
-    view.page.wait_for_function(f"window.bikesimView.state().t >= {at_least_t}", timeout=30_000)
-    view.evaluate("window.bikesimView.pause()")
-    time.sleep(0.2)  # the paused frame is on screen
-    state = view.evaluate("window.bikesimView.state()")
-    picture = view.screenshot()
-    view.evaluate("window.bikesimView.resume()")
-    return state, picture
+def _held(view: BrowserPage) -> tuple[dict[str, Any], np.ndarray]:
+    """The state and the picture of a page once it holds its frame."""
+    view.page.wait_for_function("window.bikesimView.state().paused", timeout=30_000)
+    time.sleep(0.2)  # the held frame is on screen
+    return view.evaluate("window.bikesimView.state()"), view.screenshot()
 
 
 def _camera(state: dict[str, Any]) -> Camera:
@@ -72,25 +87,32 @@ def test_the_view_of_a_real_trial_shows_the_car_where_it_arrives_and_not_before(
         tmp_path: Path, open_page: Callable[[str], BrowserPage]) -> None:
     experiment = one_trial_experiment(tmp_path)
     with live_run(experiment, tmp_path / "runs", "--pace", "1") as run:
-        view = open_page(run.url)
-        view.page.wait_for_function("window.bikesimView.state().world_received", timeout=30_000)
-        early, early_picture = _held(view, 0.3)
-        arrived, picture = _held(view, ARRIVAL_S)
+        # The window holds the first frame at or after the arrival; the trial starts once it
+        # has joined.
+        view = open_page(f"{run.url}?hold={ARRIVAL_S}")
+        arrived, picture = _held(view)
+        # While the trial is served (at its end the page loses its server and says so).
+        assert view.errors == []
         assert run.wait() == 0, "".join(run.stderr)
-    assert view.errors == []
     assert picture.std() > 20  # not blank
     trial = tmp_path / "runs" / "viewed" / "P01" / "trial-001.mcap"
     logged = next(e for e in _events(trial) if e["kind"] == "vehicle_arrive")
     assert logged["vehicle"] == "near.001"
     # The page was held on the first frame it drew at or after the logged arrival.
-    assert logged["t"] <= arrived["t"] <= logged["t"] + 0.3
+    assert logged["t"] <= arrived["t"] < logged["t"] + 0.017  # one frame period
     inside = _inside(arrived, "near.001")
     assert inside is not None
     pixel = _camera(arrived).project(inside)
     assert pixel is not None
     assert 0 <= pixel[0] < VIEWPORT["width"] and 0 <= pixel[1] < VIEWPORT["height"]
     assert _is_red(picture, pixel)
-    # 1.7 s earlier the car was 19 m up the street, out of the view: not drawn there yet.
+    # 1.7 s earlier the car was 19 m up the street, out of the view: not drawn there yet. The
+    # replay of the trial shows that moment (it starts once the window has joined).
+    with replaying(trial) as url:
+        before_view = open_page(f"{url}?hold=0.3")
+        early, early_picture = _held(before_view)
+        assert before_view.errors == []
+    assert 0.3 <= early["t"] < 0.3 + 0.017
     before = _inside(early, "near.001")
     projected = None if before is None else _camera(early).project(before)
     assert projected is None or not (0 <= projected[0] < VIEWPORT["width"])
@@ -108,7 +130,8 @@ def test_a_view_server_killed_mid_trial_costs_frames_and_never_the_trial(tmp_pat
     unseen = run_cli("run", experiment, "--out", tmp_path / "unseen")
     assert unseen.returncode == 0, unseen.stderr
     with live_run(experiment, tmp_path / "seen", "--pace", "1") as run:
-        time.sleep(1.5)  # into the trial
+        watching = Subscriber(run.url)  # the first trial starts for it
+        watching.wait_for_frames(30)  # into the trial
         os.kill(run.server_pid(), signal.SIGKILL)
         assert run.wait() == 0, "".join(run.stderr)
     seen = _summary(tmp_path / "seen" / "viewed" / "P01" / "trial-001.mcap")

@@ -645,7 +645,10 @@ const view = {
   renderedAtMs: 0,
   paused: false,
   pausedAtMs: 0,
-  pauseAtT: null, // pause on the first frame at or after this sim time [s]
+  // Pause on the first frame at or after this sim time [s]; `?hold=T` sets it from the start,
+  // so that a window opened before a trial holds the picture at T.
+  pauseAtT: params.has("hold") && Number.isFinite(Number(params.get("hold")))
+    ? Number(params.get("hold")) : null,
   camera: { position: [0, 0, 0], heading: 0, lean: 0 },
   drawnVehicles: [],
   probes: [], // [{rttMs, offsetNs}]
