@@ -47,15 +47,11 @@ def run(
         help="With --rig, for a rehearsal only: wait this many milliseconds for a sensor packet before "
              "the failsafe instead of the experiment's rig.link.watchdog, e.g. 200 on a loaded "
              "machine; recorded in each trial's summary (rig_link.watchdog).")] = None,
-    view: Annotated[str | None, typer.Option(
-        help="Serve the participant's first-person view at [HOST:]PORT: open "
-             "http://HOST:PORT/view in a browser (HOST defaults to 127.0.0.1, e.g. --view 8766). "
-             "Needs --realtime, or --pace 1 to watch a synthetic rider; settings in the "
-             "experiment's display section.")] = None,
-    live: Annotated[str | None, typer.Option(
-        help="Publish each trial's channels as it runs at [HOST:]PORT (the Foxglove SDK's "
-             "WebSocket server), for Foxglove or Lichtblick: open ws://HOST:PORT there, with "
-             "the shipped layout bikesim/review/foxglove-layout.json.")] = None,
+    view: Annotated[str | None, typer.Option(help=(
+        "Serve the participant's view at [HOST:]PORT/view (HOST: 127.0.0.1 unless given); "
+        "trials start once a browser shows it. Needs --realtime or --pace."))] = None,
+    live: Annotated[str | None, typer.Option(help=(
+        "Publish each trial's channels for Foxglove as it runs, at ws://[HOST:]PORT."))] = None,
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial.
 
