@@ -63,8 +63,9 @@ class DisplaySettings(StrictModel):
     whole number of ticks (at a 1 ms step, 60 Hz is sent every 17 ms, 58.8 Hz: the world
     message and the trial summary give the rate used); hfov_deg: the ``single`` view's
     horizontal field of view [deg]; eye_height: the participant's eye above the road [m]
-    (None: the rider figure's head centre,
-    :data:`bikesim.record.foxglove_scene.HEAD_HEIGHT`); near and far: the nearest and
+    (None: the motion platform's ``head_height`` when the experiment has a platform, else
+    the rider figure's head centre, :data:`bikesim.record.foxglove_scene.HEAD_HEIGHT`);
+    near and far: the nearest and
     farthest distance drawn [m]; max_extrapolation_s: how far past its newest frame the
     view moves the scene on [s]; sound: each vehicle's engine and tyre sound, on or off,
     for every type or per type (a type left out of the mapping is on); sync_patch: the

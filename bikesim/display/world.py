@@ -39,18 +39,22 @@ def _points(points: Sequence[Point2]) -> list[list[float]]:
     return [[x, y] for x, y in points]
 
 
-def eye_height(settings: DisplaySettings) -> float:
-    """The participant's eye above the road [m]: the display's setting, or the rider
-    figure's head centre."""
-    return HEAD_HEIGHT if settings.eye_height is None else settings.eye_height
+def eye_height(settings: DisplaySettings, rig_head_height: float | None = None) -> float:
+    """The participant's eye above the road [m]: the display's setting, else the rig's (the
+    motion platform's ``head_height``), else the rider figure's head centre."""
+    if settings.eye_height is not None:
+        return settings.eye_height
+    return HEAD_HEIGHT if rig_head_height is None else rig_head_height
 
 
 def world_message(trial: dict[str, Any], lanes: Iterable[LaneShape],
                   crossings: Sequence[LaneCrossing], path: RiderPath, ridden: RiddenVehicle,
-                  settings: DisplaySettings, rate_hz: float, roadside_seed: int) -> Message:
+                  settings: DisplaySettings, rate_hz: float, roadside_seed: int,
+                  eye: float | None = None) -> Message:
     """The world of one trial: every lane of the network with its borders, the white lines,
     the kerbs, the rider's crossing and the conflict points, the vehicle types, the ridden
-    vehicle and the display settings, with ``rate_hz`` the rate the frames are sent at."""
+    vehicle and the display settings, with ``rate_hz`` the rate the frames are sent at and
+    ``eye`` the eye's height [m] (None: :func:`eye_height` of the settings)."""
     road = [road_lane(lane) for lane in lanes]
     lines = road_lines(road)
     far_edge = max((crossing.far_edge for crossing in crossings), default=0.0)
@@ -77,7 +81,8 @@ def world_message(trial: dict[str, Any], lanes: Iterable[LaneShape],
                           for name, kind in VEHICLE_TYPES.items()},
         "roadside_seed": roadside_seed,
         "rider": {"vehicle": ridden.kind, "length": ridden.length, "width": ridden.width,
-                  "eye_height": eye_height(settings), "eye_back": 0.5 * ridden.length},
+                  "eye_height": eye_height(settings) if eye is None else eye,
+                  "eye_back": 0.5 * ridden.length},
         "display": {"preset": settings.preset, "rate_hz": rate_hz, "hfov_deg": settings.hfov_deg,
                     "near": settings.near, "far": settings.far,
                     "max_extrapolation_s": settings.max_extrapolation_s,

@@ -31,10 +31,12 @@ def scene_stream(loaded: LoadedExperiment, plan: TrialPlan, participant: str,
         ridden = RiddenVehicle("bicycle", experiment.bicycle.length, experiment.bicycle.width)
     index = loaded.participant_index(participant)
     trial = {"experiment": experiment.name, "participant": participant, "index": plan.index}
+    platform = experiment.platform
+    eye = eye_height(settings, None if platform is None else platform.head_height)
     # The roadside is the participant's: the same trees in every trial of theirs.
     world = world_message(trial, read_lanes(scenario.net_file).values(), scenario.crossings,
                           scenario.path, ridden, settings, 1.0 / (period_ticks * dt),
-                          roadside_seed=(experiment.seed * 1_000_003 + index) % 2**31)
+                          roadside_seed=(experiment.seed * 1_000_003 + index) % 2**31, eye=eye)
     patch = settings.sync_patch
-    return SceneStream(server, world, period_ticks, dt, eye_height(settings), 0.5 * ridden.length,
+    return SceneStream(server, world, period_ticks, dt, eye, 0.5 * ridden.length,
                        None if patch is None else max(1, round(patch.period_s / dt)))

@@ -106,3 +106,9 @@ def test_the_camera_puts_a_point_ahead_at_the_centre_and_one_to_the_right_right(
     leaning = Camera((0.0, 0.0, 1.5), math.pi / 2, 0.2, 90.0, 800, 400)
     projected = leaning.project((0.0, 10.0, 3.0))
     assert projected is not None and projected[0] < 400.0
+
+
+def test_the_eye_is_the_displays_setting_else_the_rigs_head_height_else_the_figures() -> None:
+    assert eye_height(DisplaySettings(eye_height=1.2), rig_head_height=1.5) == 1.2
+    assert eye_height(DisplaySettings(), rig_head_height=1.5) == 1.5
+    assert eye_height(DisplaySettings()) == HEAD_HEIGHT
