@@ -677,8 +677,11 @@ const view = {
   renderedAtMs: 0,
   paused: false,
   pausedAtMs: 0,
-  pauseAtT: null, // pause on the first frame at or after this sim time [s]
-  pauseAtTrial: null, // … of the trial with this index (null: the one under way)
+  // Pause on the first frame at or after this sim time [s]; `?hold=T` sets it from the start,
+  // so that a window opened before a trial holds the picture at T.
+  pauseAtT: params.has("hold") && Number.isFinite(Number(params.get("hold")))
+    ? Number(params.get("hold")) : null,
+  pauseAtTrial: null, // … of the trial with this index (null: whichever comes)
   deferredWorld: null, // {world} that came while paused (world null: the trial ended)
   camera: { position: [0, 0, 0], heading: 0, lean: 0 },
   drawnVehicles: [],
