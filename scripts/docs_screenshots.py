@@ -2,7 +2,7 @@
 
 Usage: .venv/bin/python scripts/docs_screenshots.py [--out DIR]      (default docs/img)
 
-It runs ``bikesim run experiments/demo.yaml --pace 0.5 --view 127.0.0.1:0`` into a temporary
+It runs ``bikesim run experiments/demo.yaml --pace 0.25 --view 127.0.0.1:0`` into a temporary
 folder, opens the view in headless Chromium (the flags the browser tests use) and holds it,
 with ``bikesimView.pauseAt``, on the first frame at or after :data:`HOLD_T` of the second
 trial, when a car crosses in front: view-single.png (1280 × 720). Then the same
@@ -40,9 +40,10 @@ HOLD_TRIAL = 2
 first car (a 3.0 s lag) crosses the rider's path 5 m ahead, the near lane's van has gone by
 and the next vehicle on the near lane is on its way from the left."""
 PACE = 0.25
-"""Simulated seconds per wall-clock second. Slower than real time so that four software-
-rendered windows on a busy machine draw every frame, and so hold the same one; the frames show
-the same simulated times at any pace."""
+"""Simulated seconds per wall-clock second. Slower than real time so that the four software-
+rendered windows, opened one after another (each takes seconds to build the street on a busy
+2-core machine), all join during the first trial and draw every frame, and so hold the same
+one; the frames show the same simulated times at any pace."""
 SINGLE: ViewportSize = {"width": 1280, "height": 720}
 SCREEN: ViewportSize = {"width": 750, "height": 600}
 HANK_SCREENS = ("left", "centre", "right", "floor")
@@ -65,7 +66,7 @@ def hank_demo(folder: Path) -> Path:
 
 @contextmanager
 def serving(experiment: Path, out: Path) -> Iterator[str]:
-    """``bikesim run EXPERIMENT --pace 1 --view 127.0.0.1:0`` until it prints its view's
+    """``bikesim run EXPERIMENT --pace PACE --view 127.0.0.1:0`` until it prints its view's
     address; the run is stopped at the end."""
     process = subprocess.Popen(
         [sys.executable, "-m", "bikesim", "run", str(experiment), "--pace", str(PACE),
