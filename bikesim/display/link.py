@@ -32,6 +32,8 @@ DEFAULT_HOST: Final = "127.0.0.1"
 DEFAULT_VIEW_PORT: Final = 8766
 READY_TIMEOUT_S: Final = 20.0
 """How long the server process may take to start (it imports websockets) [s]."""
+WORLD_READY_TIMEOUT_S: Final = 30.0
+"""How long a trial waits, before its first tick, for a renderer to build its street [s]."""
 MAX_FEEDBACK_PER_POLL: Final = 64
 """Datagrams read back per poll at the most, so that a flood cannot hold up a tick."""
 
@@ -187,6 +189,24 @@ class ViewServer:
                 waiting()
                 told = True
             time.sleep(0.05)
+
+    def wait_for_world(self, trial: object, timeout_s: float = WORLD_READY_TIMEOUT_S) -> float | None:
+        """Wait until a renderer reports the world of ``trial`` built and ready to draw; return
+        how long it took it [ms], or None when no renderer is there to wait for (or none was
+        ready within ``timeout_s``)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for message in self.feedback():
+                kind = message.get("type")
+                if kind == "world_ready" and message.get("trial") == trial:
+                    build_ms = message.get("build_ms")
+                    return float(build_ms) if isinstance(build_ms, int | float) else 0.0
+                if kind == "server" and message.get("renderers", 0) == 0:
+                    return None
+            if self.process is None or self.process.poll() is not None:
+                return None
+            time.sleep(0.01)
+        return None
 
     def feedback(self) -> Iterator[Message]:
         """What the renderers and the server reported since the last call (non-blocking)."""

@@ -57,6 +57,7 @@ def replay(path: Path, address: str, speed: float, *, ready: Callable[[str], Any
         ready(server.url)
         server.wait_for_renderer(waiting)
         server.send_control(recording.world)
+        server.wait_for_world(recording.world.get("trial"))
         start = time.monotonic()
         first = recording.frames[0]["t"] if recording.frames else 0.0
         for frame in recording.frames:

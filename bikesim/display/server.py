@@ -310,7 +310,7 @@ class ViewServer:
         if request is not None and kind == "ping":
             pong = {"type": "pong", "t0": request.get("t0"), "server_ns": time.monotonic_ns()}
             renderer.send_in_order(orjson.dumps(pong).decode(), after_pending_frame=False)
-        elif request is not None and kind == "drawn":
+        elif request is not None and kind in ("drawn", "world_ready"):
             self.report({**request, "screen": renderer.screen})
         else:
             log(f"renderer {renderer.screen!r}: unexpected message ignored: {str(message)[:80]!r}")

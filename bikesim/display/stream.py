@@ -44,6 +44,8 @@ class SceneSink(Protocol):
 
     def feedback(self) -> Any: ...
 
+    def wait_for_world(self, trial: object) -> float | None: ...
+
 
 def display_period_ticks(rate_hz: float, dt: float) -> int:
     """The whole number of ticks of ``dt`` [s] between frames nearest to ``rate_hz`` [Hz]."""
@@ -106,6 +108,10 @@ class SceneStream(Component):
         self.leans = BIKE_LEAN in ctx.bus
         self.steers = BIKE_STEER in ctx.bus
         self.world_sent = self.sink.send_control(self.world)
+        # Before the first tick, so that the participant sees the street from the trial's
+        # start and the loop's timing is untouched.
+        self.world_ready_ms = self.sink.wait_for_world(self.world.get("trial")) \
+            if self.world_sent else None
         if self.writer is not None:
             self.writer.write_encoded(self.world_channel, 0, encode(self.world))
 
@@ -187,6 +193,7 @@ class SceneStream(Component):
         return {
             "rate_hz": self.rate_hz,
             "world_sent": self.world_sent,
+            "world_ready_ms": self.world_ready_ms,
             "frames_sent": self.sent,
             "frames_dropped": self.dropped,
             "frames_drawn": drawn,

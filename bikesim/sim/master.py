@@ -6,11 +6,16 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Final, Protocol
 
 from bikesim.errors import InputError
 from bikesim.sim.component import ROLE_ORDER, Component, TrialContext
 from bikesim.sim.events import EventQueue
+
+PACE_CHECK_S: Final = 0.005
+"""How often a paced run (``pace``) catches up with the wall clock [s of simulated time]:
+finer than a display's frame, so that what the loop sends a view comes at its own pace and
+not in bursts (a display period of 17 ticks makes a hyperperiod of seconds)."""
 
 
 class TickPacer(Protocol):
@@ -106,8 +111,9 @@ class Master:
             pacer: TickPacer | None = None) -> RunResult:
         """Run the trial; an exception inside a component ends it as ``aborted``.
 
-        ``pace``: simulated seconds per wall-clock second (1.0 = real time); the loop
-        sleeps after each hyperperiod until the wall clock has caught up. ``pacer``: real
+        ``pace``: simulated seconds per wall-clock second (1.0 = real time); every
+        :data:`PACE_CHECK_S` of simulated time (or each hyperperiod, if shorter) the loop
+        sleeps until the wall clock has caught up. ``pacer``: real
         time tick by tick instead (a participant on a rig): every tick waits until it is
         due (:class:`bikesim.hil.pacing.Pacer`). Neither runs as fast as the machine allows.
         """
@@ -123,7 +129,8 @@ class Master:
         tick = 0
         error: BaseException | None = None
         wall_per_tick = None if pace is None else ctx.clock.dt / pace
-        next_pace_tick = hyper if pace is not None else EventQueue.NEVER
+        pace_ticks = min(hyper, max(1, round(PACE_CHECK_S / ctx.clock.dt)))
+        next_pace_tick = pace_ticks if pace is not None else EventQueue.NEVER
         try:
             for component in self.components:
                 component.start(ctx)
@@ -150,7 +157,7 @@ class Master:
                 else:  # nothing would happen before the next busy tick or action
                     tick = min(tick + self._idle[offset], queue.next_tick, max_ticks)
                 if tick >= next_pace_tick:
-                    next_pace_tick = (tick // hyper + 1) * hyper
+                    next_pace_tick = (tick // pace_ticks + 1) * pace_ticks
                     assert wall_per_tick is not None
                     ahead = wall_start + tick * wall_per_tick - time.perf_counter()
                     if ahead > 0:

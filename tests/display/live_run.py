@@ -101,7 +101,8 @@ def live_run(experiment: Path, out: Path, *options: str) -> Iterator[LiveRun]:
 
 
 class Subscriber:
-    """A renderer that keeps every message it is sent, until the trial's end."""
+    """A renderer that keeps every message it is sent, until the trial's end; it has nothing
+    to build, so it reports each world ready at once."""
 
     def __init__(self, url: str) -> None:
         self.messages: list[dict[str, Any]] = []
@@ -120,6 +121,9 @@ class Subscriber:
             for text in connection:
                 message = orjson.loads(text)
                 self.messages.append(message)
+                if message["type"] == "world":  # nothing to build: ready at once
+                    connection.send(orjson.dumps({"type": "world_ready", "trial": message["trial"],
+                                                  "build_ms": 0.0}).decode())
                 if message["type"] == "frame":
                     self.raw[message["tick"]] = text.encode() if isinstance(text, str) else text
                 if message["type"] == "end":

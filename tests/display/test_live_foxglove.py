@@ -60,7 +60,11 @@ def test_a_client_receives_the_advertised_channels_and_their_messages_during_a_t
             received = []
             while len(received) < 5:
                 data = connection.recv(timeout=10)
-                if isinstance(data, bytes) and data[0] == MESSAGE_DATA:
+                if isinstance(data, str):  # more channels, as the trial adds them
+                    message = orjson.loads(data)
+                    if message["op"] == "advertise":
+                        channels.update({c["id"]: c for c in message["channels"]})
+                elif data[0] == MESSAGE_DATA:
                     subscription, log_time = struct.unpack_from("<IQ", data, 1)
                     assert subscription == 1
                     received.append((log_time, orjson.loads(data[13:])))

@@ -41,6 +41,9 @@ class _Collected:
     def feedback(self) -> list[dict[str, Any]]:
         return []
 
+    def wait_for_world(self, trial: object) -> float | None:
+        return None
+
 
 def _context(bus: SignalBus) -> TrialContext:
     events = EventLog()

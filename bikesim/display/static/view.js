@@ -788,6 +788,16 @@ function setWorld(world) {
   setStatus(world ? "" : "waiting for the trial");
 }
 
+// Tell the loop once this trial's street is built and its shaders compiled (the first draw
+// of a new street can take seconds in a software renderer): the trial waits for it before
+// its first tick, so that the participant sees the street from the start.
+function reportWorldReady(world, received) {
+  if (view.street) renderer.compile(scene, camera);
+  requestAnimationFrame(() => {
+    send({ type: "world_ready", trial: world.trial, build_ms: performance.now() - received });
+  });
+}
+
 // -- the clock handshake ------------------------------------------------------------------
 
 function probeClock() {
@@ -838,12 +848,15 @@ function connect() {
         onPong(message);
         break;
       case "world":
-      case "end":
+      case "end": {
+        const received = performance.now();
         // A paused view keeps its picture: the next trial (or the wait for one) comes when
         // it is resumed.
         if (view.paused) view.deferredWorld = { world: message.type === "world" ? message : null };
         else setWorld(message.type === "world" ? message : null);
+        if (message.type === "world") reportWorldReady(message, received);
         break;
+      }
       case "frame":
         takeFrame(message);
         break;
