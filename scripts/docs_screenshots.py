@@ -14,13 +14,9 @@ same frame: view-hank-left.png, -centre, -right and -floor (750 × 600: the wall
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import subprocess
 import sys
 import tempfile
-import threading
-import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -32,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tests.display.browser import CHROMIUM_ARGS, chromium_path  # noqa: E402
+from tests.display.live_run import live_run  # noqa: E402
 
 DEMO = ROOT / "experiments" / "demo.yaml"
 HOLD_T = 3.0
@@ -47,7 +44,6 @@ one; the frames show the same simulated times at any pace."""
 SINGLE: ViewportSize = {"width": 1280, "height": 720}
 SCREEN: ViewportSize = {"width": 750, "height": 600}
 HANK_SCREENS = ("left", "centre", "right", "floor")
-SERVE_TIMEOUT_S = 120.0
 HOLD_TIMEOUT_MS = 180_000
 
 
@@ -68,38 +64,8 @@ def hank_demo(folder: Path) -> Path:
 def serving(experiment: Path, out: Path) -> Iterator[str]:
     """``bikesim run EXPERIMENT --pace PACE --view 127.0.0.1:0`` until it prints its view's
     address; the run is stopped at the end."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "bikesim", "run", str(experiment), "--pace", str(PACE),
-         "--view", "127.0.0.1:0", "--out", str(out)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        env=dict(os.environ, COLUMNS="200"))
-    lines: list[str] = []
-    found = threading.Event()
-
-    def read_stderr() -> None:
-        assert process.stderr is not None
-        for line in process.stderr:
-            lines.append(line)
-            if "participant's view at" in line:
-                found.set()
-
-    threading.Thread(target=read_stderr, daemon=True).start()
-    try:
-        deadline = time.monotonic() + SERVE_TIMEOUT_S
-        while not found.wait(0.1):
-            if process.poll() is not None or time.monotonic() > deadline:
-                raise SystemExit(f"the run served no view: {''.join(lines)}")
-        match = re.search(r"participant's view at (\S+)", "".join(lines))
-        assert match is not None
-        yield match.group(1)
-    finally:
-        if process.poll() is None:
-            process.terminate()
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+    with live_run(experiment, out, "--pace", str(PACE)) as run:
+        yield run.url
 
 
 def open_views(browser: Browser, urls: Sequence[str], viewport: ViewportSize) -> list[Page]:
