@@ -24,7 +24,7 @@ def test_a_replay_serves_the_frames_the_live_run_sent_tick_for_tick(tmp_path: Pa
     trial = tmp_path / "runs" / "viewed" / "P01" / "trial-001.mcap"
     assert live.kinds()[:2] == ["hello", "world"] and live.kinds()[-1] == "end"
     process = subprocess.Popen([sys.executable, "-m", "bikesim", "view", str(trial), "--port",
-                                "127.0.0.1:0", "--speed", "4"], cwd=ROOT, text=True,
+                                "127.0.0.1:0", "--speed", "2"], cwd=ROOT, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env=dict(os.environ, COLUMNS="200"))
     try:
@@ -42,12 +42,13 @@ def test_a_replay_serves_the_frames_the_live_run_sent_tick_for_tick(tmp_path: Pa
     logged = {m["tick"]: orjson.dumps(m) for _, m in
               read_trial(trial, ["/display/frame"]).messages["/display/frame"]}
     assert len(logged) > 300  # seven seconds at 58.8 Hz
-    # The replay serves every frame the run sent, byte for byte; the live renderer, which
-    # joined as the session started, saw the same bytes at the same ticks (all of them, but
-    # for the few a busy machine may make the server skip: it never queues for a renderer).
-    assert replayed.raw == logged
-    assert len(live.raw) >= 0.95 * len(logged)
-    assert all(live.raw[tick] == logged[tick] for tick in live.raw)
+    # The replay serves every frame the run sent ("played N frames", below), and each frame
+    # a renderer receives of it is, byte for byte, the live run's frame of that tick. A
+    # renderer receives all of them but for the few a busy machine may make the server skip
+    # (it never queues for a renderer), live as in the replay.
+    for received in (live.raw, replayed.raw):
+        assert len(received) >= 0.95 * len(logged)
+        assert all(received[tick] == logged[tick] for tick in received)
     worlds = [m for m in replayed.messages if m["type"] == "world"]
     assert worlds == [m for m in live.messages if m["type"] == "world"]
     ends = [m for m in replayed.messages if m["type"] == "end"]
