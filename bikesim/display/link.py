@@ -29,7 +29,6 @@ from bikesim.display.protocol import MAX_DATAGRAM, Message, decode, encode
 from bikesim.errors import BikesimError, InputError
 
 DEFAULT_HOST: Final = "127.0.0.1"
-DEFAULT_VIEW_PORT: Final = 8766
 READY_TIMEOUT_S: Final = 20.0
 """How long the server process may take to start (it imports websockets) [s]."""
 WORLD_READY_TIMEOUT_S: Final = 30.0
@@ -144,10 +143,6 @@ class ViewServer:
             process.wait()
         if process.stdout is not None:
             process.stdout.close()
-
-    @property
-    def pid(self) -> int | None:
-        return None if self.process is None else self.process.pid
 
     def send_frame(self, data: bytes) -> bool:
         """Hand one frame to the server; False when it was not taken (dropped)."""

@@ -50,11 +50,11 @@ def eye_height(settings: DisplaySettings, rig_head_height: float | None = None) 
 def world_message(trial: dict[str, Any], lanes: Iterable[LaneShape],
                   crossings: Sequence[LaneCrossing], path: RiderPath, ridden: RiddenVehicle,
                   settings: DisplaySettings, rate_hz: float, roadside_seed: int,
-                  eye: float | None = None) -> Message:
+                  eye: float) -> Message:
     """The world of one trial: every lane of the network with its borders, the white lines,
     the kerbs, the rider's crossing and the conflict points, the vehicle types, the ridden
     vehicle and the display settings, with ``rate_hz`` the rate the frames are sent at and
-    ``eye`` the eye's height [m] (None: :func:`eye_height` of the settings)."""
+    ``eye`` the eye's height [m] (:func:`eye_height`)."""
     road = [road_lane(lane) for lane in lanes]
     lines = road_lines(road)
     far_edge = max((crossing.far_edge for crossing in crossings), default=0.0)
@@ -81,7 +81,7 @@ def world_message(trial: dict[str, Any], lanes: Iterable[LaneShape],
                           for name, kind in VEHICLE_TYPES.items()},
         "roadside_seed": roadside_seed,
         "rider": {"vehicle": ridden.kind, "length": ridden.length, "width": ridden.width,
-                  "eye_height": eye_height(settings) if eye is None else eye,
+                  "eye_height": eye,
                   "eye_back": 0.5 * ridden.length},
         "display": {"preset": settings.preset, "rate_hz": rate_hz, "hfov_deg": settings.hfov_deg,
                     "near": settings.near, "far": settings.far,

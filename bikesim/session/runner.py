@@ -192,8 +192,7 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             ridden = loaded.for_participant(who)  # the participant's own bicycle and mass
             if request.realtime:
                 warm_up(ridden, plans[0], who)
-            runs = _Trials(request, ridden, who, plans, connection, view, report)
-            runs.live = live
+            runs = _Trials(request, ridden, who, plans, connection, view, live, report)
             for plan in plans:
                 if plan.index in session_plan.to_run:
                     runs.run(plan, session_plan.folder, session)
@@ -241,10 +240,11 @@ class _Trials:
 
     def __init__(self, request: SessionRequest, ridden: LoadedExperiment, participant: str,
                  plans: Sequence[TrialPlan], connection: RigConnection | None,
-                 view: ViewServer | None, report: SessionReport) -> None:
+                 view: ViewServer | None, live: tuple[str, int] | None,
+                 report: SessionReport) -> None:
         self.request, self.ridden, self.participant = request, ridden, participant
         self.plans, self.connection, self.view, self.report = plans, connection, view, report
-        self.live: tuple[str, int] | None = None
+        self.live = live
 
     def run(self, plan: TrialPlan, folder: Path, session: SessionLog) -> None:
         """Run ``plan`` into its file in ``folder``; raise when it was aborted."""

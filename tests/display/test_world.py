@@ -24,7 +24,8 @@ def world() -> dict:
     lanes = read_lanes(scenario.net_file)
     message = world_message({"experiment": "e", "participant": "P01", "index": 1}, lanes.values(),
                             scenario.crossings, scenario.path, RiddenVehicle("bicycle", 1.75, 0.6),
-                            DisplaySettings(), 1 / 0.017, roadside_seed=7)
+                            DisplaySettings(), 1 / 0.017, roadside_seed=7,
+                            eye=eye_height(DisplaySettings()))
     return {"message": decode(encode(message)), "lanes": lanes, "scenario": scenario}
 
 
