@@ -129,12 +129,18 @@ def _timing_lines(index: int, summary: dict[str, Any]) -> list[str]:
     link = summary.get("rig_link")
     if link is not None:
         lines.append(f"trial {index} link: {plural(link['accepted'], 'packet')} used, "
-                     f"{link['lost']} lost ({link['loss_share']:.1%}), {link['corrupt']} "
+                     f"{link['lost']} lost ({link['loss_share']:.1%}{_overflowed(link)}), {link['corrupt']} "
                      f"corrupt, {link['out_of_order'] + link['duplicate']} disordered, "
                      f"{link['late']} late"
                      + (f"; rehearsal watchdog {link['watchdog'] * 1e3:g} ms"
                         if link["rehearsal_watchdog"] else ""))
     return lines
+
+
+def _overflowed(link: dict[str, Any]) -> str:
+    """What of the loss this PC's full receive buffer made, when it made any."""
+    overflowed = link.get("overflowed")
+    return f", {overflowed} of them in this PC's full receive buffer" if overflowed else ""
 
 
 def virtual_rig(

@@ -214,6 +214,7 @@ class LinkRider(Component):
         self._seq_before: int | None = self.link.newest_seq
         self._seq_newest: int | None = None
         self._stats_at_start = asdict(self.link.stats)
+        self._drops_at_start = self.link.receive_drops()
         self._valid_at = now
 
     def _failsafe(self, reason: str, now: int) -> FailsafeError:
@@ -296,7 +297,10 @@ class LinkRider(Component):
         (:class:`~bikesim.hil.link.LinkStats`, this trial only);
         ``first_seq`` and ``last_seq``, the sequence numbers the rig gave its packets from
         the first after the last one accepted before the trial to the newest the trial used;
-        and ``lost``: those of them never received, with ``loss_share`` of those sent."""
+        and ``lost``: those of them never received, with ``loss_share`` of those sent;
+        ``overflowed``: the datagrams the PC's own receive buffer dropped in the trial, this
+        loop having fallen behind (None where the system does not count them), which a
+        loss on the wire is not."""
         now = asdict(self.link.stats)
         counts = {name: now[name] - self._stats_at_start[name] for name in now}
         before, newest = self._seq_before, self._seq_newest
@@ -304,9 +308,11 @@ class LinkRider(Component):
         sent_by_rig = 0 if first is None or newest is None else (newest - first) % SEQ_MODULUS + 1
         # A corrupt packet was sent and arrived; an out-of-order one arrived, but late.
         lost = max(0, sent_by_rig - counts["accepted"] - counts["out_of_order"] - counts["corrupt"])
+        drops, drops_before = self.link.receive_drops(), self._drops_at_start
+        overflowed = None if drops is None or drops_before is None else drops - drops_before
         return {"rig": self.address, "rate_hz": self.settings.rate_hz,
                 "watchdog": self.settings.watchdog, "rehearsal_watchdog": self.rehearsal, **counts,
                 "first_seq": first, "last_seq": newest, "lost": lost,
-                "loss_share": lost / sent_by_rig if sent_by_rig else 0.0,
+                "loss_share": lost / sent_by_rig if sent_by_rig else 0.0, "overflowed": overflowed,
                 "failsafe": self.failsafe_reason}
 

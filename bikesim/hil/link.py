@@ -11,12 +11,14 @@ is the rig's end, for tests and a virtual rig. Both take addresses ``udp://HOST:
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import select
 import socket
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
+from pathlib import Path
 from types import TracebackType
 from typing import Any, Final, Self
 
@@ -48,6 +50,8 @@ to ride out a burst of delay, short enough that two free-running clocks drifting
 100 ppm move the reference by only 1 ms."""
 
 _DATAGRAM_MAX = 65_536
+_PROC_UDP, _PROC_UDP6 = Path("/proc/net/udp"), Path("/proc/net/udp6")
+_INODE_COLUMN, _DROPS_COLUMN = 9, 12  # of a socket's row in those tables (proc(5))
 _ADDRESS = re.compile(r"udp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):([0-9]{1,5})")
 
 
@@ -150,6 +154,23 @@ class _UdpEnd:
     def fileno(self) -> int:
         """The socket's descriptor, for ``select``: readable when a datagram is waiting."""
         return self._open().fileno()
+
+    def receive_drops(self) -> int | None:
+        """Datagrams addressed to this socket that the system dropped since it opened, its
+        receive buffer being full: the reader fell behind, the network lost nothing. Linux
+        counts them per socket (the ``drops`` column of ``/proc/net/udp``); None where the
+        system does not tell."""
+        inode = str(os.fstat(self._open().fileno()).st_ino)
+        for table in (_PROC_UDP, _PROC_UDP6):
+            try:
+                lines = table.read_text().splitlines()[1:]
+            except OSError:
+                continue
+            for line in lines:
+                columns = line.split()
+                if len(columns) > _DROPS_COLUMN and columns[_INODE_COLUMN] == inode:
+                    return int(columns[_DROPS_COLUMN])
+        return None
 
     def _receive(self) -> tuple[bytes, Any] | None:
         """The next waiting datagram and its sender, None if none is waiting."""

@@ -110,7 +110,8 @@ class Faults:
 
 @dataclass
 class VirtualRigStats:
-    """What the virtual rig did: sensor packets ``sent`` (corrupted ones included),
+    """What the virtual rig did: sensor packets ``sent`` (corrupted ones included) and
+    ``unsent`` (numbered, but refused by its socket's full send buffer),
     ``dropped`` by the loss fault, ``corrupted``, ``withheld`` while silent; ``commands``
     received (``failsafe`` of them with the failsafe flag) and ``corrupt_commands`` refused;
     ``trials`` begun; the rig loop's ``priority``; ``send_late_max_ns``, the latest a sensor
@@ -119,6 +120,7 @@ class VirtualRigStats:
     to its answer received."""
 
     sent: int = 0
+    unsent: int = 0
     dropped: int = 0
     corrupted: int = 0
     withheld: int = 0
@@ -291,7 +293,9 @@ class VirtualRig:
             self._send(data)
 
     def _send(self, data: bytes) -> None:
-        self.stats.sent += self.endpoint.send_bytes(data)
+        sent = self.endpoint.send_bytes(data)
+        self.stats.sent += sent
+        self.stats.unsent += not sent
 
 
 def write_stats(stats: VirtualRigStats, path: Path) -> None:

@@ -9,6 +9,7 @@ import socket
 import time
 from collections.abc import Iterator
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -165,6 +166,23 @@ def test_a_restarted_rig_is_followed_after_a_run_of_old_sequence_numbers(
     assert poll_all(link, 2 + RESYNC_AFTER, S + 21_000_000) is not None
     assert counts(link) == dict(received=2 + RESYNC_AFTER, accepted=3, corrupt=0, duplicate=0,
                                 out_of_order=RESYNC_AFTER - 1, late=0, resyncs=1, stale=0)
+
+
+@pytest.mark.skipif(not Path("/proc/net/udp").exists(), reason="the system does not count drops per socket")
+def test_what_a_full_receive_buffer_dropped_is_counted_as_the_system_dropped_it(
+        pair: tuple[DeviceLink, RigEndpoint]) -> None:
+    link, rig = pair
+    assert link.receive_drops() == 0
+    # A buffer far smaller than the flood, which nobody reads until it is over.
+    link._open().setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    flood = 500
+    sent = sum(bool(rig.send_sensor(sensor(seq))) for seq in range(flood))
+    time.sleep(0.1)
+    while link.poll(S) is not None:
+        pass
+    drops = link.receive_drops()
+    assert drops is not None and drops > 0
+    assert link.stats.received + drops == sent == flood
 
 
 # --- sending ------------------------------------------------------------------------------------

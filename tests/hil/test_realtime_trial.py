@@ -111,7 +111,10 @@ def test_a_realtime_trial_on_the_virtual_rig_matches_the_simulated_one(
         assert lane_r["gaps"] == lane_s["gaps"]
     link = r["rig_link"]
     assert link["accepted"] > 0.9 * r["duration"] / LINK_PERIOD, link
-    assert (link["corrupt"], link["lost"], link["limited"], link["non_finite"]) == (0, 0, 0, 0), link
+    assert (link["corrupt"], link["limited"], link["non_finite"]) == (0, 0, 0), link
+    # Loopback loses nothing itself: a packet goes missing only when the buffer of one end
+    # refused it (this loop fell behind, or the rig's send buffer was full), which both count.
+    assert link["lost"] <= link["overflowed"] + rig.stats["unsent"], (link, rig.stats)
     assert r["realtime"]["ticks"] == realtime.ticks
     # The rig rendered the road's resistance and the platform moved.
     active = _active(rig.commands)
@@ -197,12 +200,11 @@ def test_ten_percent_packet_loss_completes_with_the_loss_recorded(tmp_path: Path
     assert result.summary["outcome"] == "cleared"
     link = result.summary["rig_link"]
     # Every packet the rig withheld in the trial is counted lost. Loopback loses nothing
-    # itself, unless the loop stalled long enough for the socket's buffer to overflow.
+    # itself: any other loss is one that a full buffer at one end refused, and counted.
     withheld = [seq for seq in rig.stats["dropped_seqs"] if link["first_seq"] <= seq <= link["last_seq"]]
     sent = link["last_seq"] - link["first_seq"] + 1
-    stalled = result.summary["realtime"]["lateness_max"] >= 0.1
-    assert link["lost"] >= len(withheld) > 0, link
-    assert stalled or link["lost"] == len(withheld), (link, result.summary["realtime"])
+    assert 0 < len(withheld) <= link["lost"], link
+    assert link["lost"] <= len(withheld) + link["overflowed"] + rig.stats["unsent"], (link, rig.stats)
     assert link["loss_share"] == pytest.approx(link["lost"] / sent)
     assert 0.05 < len(withheld) / sent < 0.15  # the rig drew about a tenth
     assert open_trial(result.path).summary["rig_link"]["lost"] == link["lost"]  # type: ignore[arg-type]
