@@ -53,6 +53,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--width", type=int, default=800)
     parser.add_argument("--height", type=int, default=450)
+    parser.add_argument("--spin-us", type=float, default=None,
+                        help="the pacer's spin before each tick [µs] (its default if not given)")
     args = parser.parse_args()
     results: dict[str, list[dict[str, Any]]] = {"off": [], "on": []}
     with tempfile.TemporaryDirectory() as temporary, sync_playwright() as playwright:
@@ -76,7 +78,8 @@ def main() -> None:
                         page.goto(server.url)
                         page.wait_for_function("window.bikesimView.state().connected")
                         observers.append(scene_stream(loaded, plan, "P01", server))
-                    pacer = Pacer(loaded.clock.dt)
+                    pacer = (Pacer(loaded.clock.dt) if args.spin_us is None
+                             else Pacer(loaded.clock.dt, spin=args.spin_us * 1e-6))
                     result = run_trial(loaded, plan, "P01", folder / f"trial-{mode}-{repeat}.mcap",
                                        pacer=pacer, controls=connection.rider, observers=observers)
                     if page is not None:

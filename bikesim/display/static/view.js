@@ -46,6 +46,7 @@ const KERB_STONE_WIDTH = 0.15;
 const MITER_LIMIT = 4; // a border at a bend moves along the bisector at most this many widths
 const GROUND_DEPTH = 0.03; // the grass lies this far below the road, so they never fight
 const MAX_TRIANGLE_LENGTH = 4; // surfaces are cut into pieces no longer than this
+const GROUND_FINE_CELLS = 5; // the ground's cells of 8 × MAX_TRIANGLE_LENGTH each side of its centre
 const TREE_SPACING = [9, 22]; // along a kerb, between one tree and the next
 const TREE_SETBACK = [1.0, 7.0]; // beyond the pavement's outer edge
 const TREE_HEIGHT = [4.5, 8.0];
@@ -171,6 +172,19 @@ function distanceToPolyline(p, points) {
   return best;
 }
 
+// The ground grid's lines along one axis, from its centre [m]: cells of `cell` out to
+// GROUND_FINE_CELLS of them each side, where the rider rides and every triangle must be
+// small, then each cell twice the one before, out past `reach`. A software rasteriser's
+// cost is in its triangles, and a uniform grid to the far plane makes tens of thousands;
+// the lines are shared by whole rows and columns, so no edge ends on another's middle.
+function groundOffsets(cell, reach) {
+  const side = [];
+  let at = 0;
+  for (let k = 1; k <= GROUND_FINE_CELLS; k++) side.push((at = k * cell));
+  for (let size = 2 * cell; at < reach; size *= 2) side.push((at += size));
+  return [...side.map((d) => -d).reverse(), 0, ...side];
+}
+
 // Mulberry32: a small seeded generator, so the same seed gives the same roadside everywhere.
 function seededRandom(seed) {
   let a = Number(BigInt.asUintN(32, BigInt(seed)));
@@ -218,20 +232,30 @@ class Street {
     const far = (world.display && world.display.far) || 1000;
     const cx = xs.length ? (Math.min(...xs) + Math.max(...xs)) / 2 : 0;
     const cy = ys.length ? (Math.min(...ys) + Math.max(...ys)) / 2 : 0;
-    const reach = (xs.length ? Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys)) : 0) + 2 * far;
+    const reach = (xs.length ? Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys)) : 0) / 2 + far;
     const cell = 8 * MAX_TRIANGLE_LENGTH;
-    const cells = 2 * Math.ceil(reach / (2 * cell)) + 2; // even, with a cell to spare each side
-    // With an even number of cells the grid's lines run through its centre; half a cell off
-    // the start of the rider's path, none runs along an axis-aligned path (see addStrip).
+    // The grid's lines are whole cells from its centre; with the centre half a cell off the
+    // start of the rider's path, none runs along an axis-aligned path (see addStrip).
     let gx = cx, gy = cy;
     if (world.crossing) {
       const [sx, sy] = world.crossing.start;
       gx = sx + cell / 2 + cell * Math.round((cx - sx) / cell);
       gy = sy + cell / 2 + cell * Math.round((cy - sy) / cell);
     }
-    const ground = new THREE.Mesh(new THREE.PlaneGeometry(cells * cell, cells * cell, cells, cells), unlit(PALETTE.grass));
-    ground.position.set(gx, gy, -GROUND_DEPTH);
-    this.group.add(ground);
+    const offsets = groundOffsets(cell, reach + Math.hypot(gx - cx, gy - cy));
+    const positions = [], index = [];
+    for (const dy of offsets) for (const dx of offsets) positions.push(gx + dx, gy + dy, -GROUND_DEPTH);
+    const n = offsets.length;
+    for (let j = 0; j + 1 < n; j++) {
+      for (let i = 0; i + 1 < n; i++) {
+        const a = j * n + i, b = a + 1, c = a + n, d = c + 1;
+        index.push(a, b, d, a, d, c);
+      }
+    }
+    const geometry = new THREE.BufferGeometry();
+    geometry.setAttribute("position", new THREE.Float32BufferAttribute(positions, 3));
+    geometry.setIndex(index);
+    this.group.add(new THREE.Mesh(geometry, unlit(PALETTE.grass)));
   }
 
   addLanes() {
