@@ -13,6 +13,8 @@ loop's lateness p50, p99 and maximum [µs], its overruns and overrun share; for 
 the medians of the latency from the loop sending a frame to the browser drawing it (p50,
 p99, max [ms], as the page reports it on the loop's clock), the frames drawn per second and
 the frames sent, dropped and drawn; and the rise in overrun share, in percentage points.
+Last, for what the machine's renderer can do with no loop beside it, the frames per second
+the same page draws while ``bikesim view`` replays the last trial viewed, from its file.
 
     python bench/display.py [--repeats N] [--seconds S] [--width W --height H]
 """
@@ -21,9 +23,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import queue
 import statistics
 import sys
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +35,7 @@ from playwright.sync_api import sync_playwright
 from realtime import EXPERIMENT, Rehearsal
 
 from bikesim.display.link import ViewServer
+from bikesim.display.replay import replay
 from bikesim.hil.connect import RigConnection
 from bikesim.hil.pacing import Pacer
 from bikesim.hil.virtual_rig import spawn
@@ -47,6 +52,34 @@ def _median(values: list[Any]) -> float | None:
     return round(statistics.median(present), 3) if present else None
 
 
+COUNT_FRAMES = """seconds => new Promise(done => {
+  let frames = 0;
+  const start = performance.now();
+  const count = () => {
+    frames += 1;
+    if (performance.now() - start < seconds * 1000) requestAnimationFrame(count);
+    else done(frames / ((performance.now() - start) / 1000));
+  };
+  requestAnimationFrame(count);
+})"""
+
+
+def replayed_fps(browser: Any, trial: Path, width: int, height: int, seconds: float) -> float:
+    """Frames per second a page draws over ``seconds`` [s] while ``bikesim view`` replays
+    ``trial`` from its file, with no loop running."""
+    urls: queue.Queue[str] = queue.Queue()
+    player = threading.Thread(target=replay, args=(trial, "127.0.0.1:0", 1.0),
+                              kwargs={"ready": urls.put, "waiting": lambda: None}, daemon=True)
+    player.start()
+    page = browser.new_page(viewport={"width": width, "height": height})
+    page.goto(urls.get(timeout=60))
+    page.wait_for_function("window.bikesimView.state().drawn_seq !== null", timeout=60_000)
+    fps = float(page.evaluate(COUNT_FRAMES, seconds))
+    player.join()
+    page.close()
+    return fps
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2)
@@ -57,6 +90,7 @@ def main() -> None:
                         help="the pacer's spin before each tick [µs] (its default if not given)")
     args = parser.parse_args()
     results: dict[str, list[dict[str, Any]]] = {"off": [], "on": []}
+    last_viewed: Path | None = None
     with tempfile.TemporaryDirectory() as temporary, sync_playwright() as playwright:
         folder = Path(temporary)
         rehearsal = Rehearsal.in_folder(folder, args.seconds)
@@ -84,6 +118,7 @@ def main() -> None:
                                        pacer=pacer, controls=connection.rider, observers=observers)
                     if page is not None:
                         page.close()
+                        last_viewed = result.path
                 timing = pacer.summary()
                 results[mode].append({"timing": timing, "display": result.summary.get("display"),
                                       "outcome": result.summary["outcome"]})
@@ -92,6 +127,9 @@ def main() -> None:
                       + ("" if mode == "off" else
                          f", latency p99 {result.summary['display']['latency_p99_ms']} ms, "
                          f"{result.summary['display']['fps']:.1f} fps"), file=sys.stderr)
+        assert last_viewed is not None
+        fps_replayed = replayed_fps(browser, last_viewed, args.width, args.height,
+                                    min(5.0, args.seconds / 2))
         browser.close()
 
     def loop(mode: str) -> dict[str, Any]:
@@ -115,6 +153,7 @@ def main() -> None:
         "view": {key: _median([d[key] for d in shown]) for key in (
             "latency_p50_ms", "latency_p99_ms", "latency_max_ms", "fps", "rate_hz",
             "frames_sent", "frames_dropped", "frames_drawn", "frames_skipped_by_server")},
+        "fps_replayed_without_loop": round(fps_replayed, 1),
     }, indent=2))
 
 
