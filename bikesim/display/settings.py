@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Final, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from bikesim.foundation.model import StrictModel
 from bikesim.foundation.streams import VEHICLE_TYPES, VehicleTypeName
@@ -39,9 +39,11 @@ def _hank_screens() -> dict[str, tuple[Point3, Point3, Point3]]:
 SCREEN_PRESETS: Final[dict[str, dict[str, tuple[Point3, Point3, Point3]]]] = {
     "single": {},
     "hank": _hank_screens(),
+    "hmd": {},
 }
 """Each preset's screens by name (``?screen=NAME`` in the view's address); ``single`` has one
-window with a symmetric view of ``hfov_deg`` and no fixed screen."""
+window with a symmetric view of ``hfov_deg`` and no fixed screen; ``hmd`` has none either: a
+headset's views come from its own optics."""
 
 
 class SyncPatch(StrictModel):
@@ -59,19 +61,24 @@ class DisplaySettings(StrictModel):
     """preset: the screens the view is drawn on (``single``: one window; ``hank``: the Iowa
     Hank simulator's three walls and floor, :data:`SCREEN_PRESETS`, each browser window
     one screen, ``?screen=left|centre|right|floor``, drawn with off-axis frusta so their
-    edges meet); rate_hz: how often the loop sends a frame of the scene [Hz], rounded to a
-    whole number of ticks (at a 1 ms step, 60 Hz is sent every 17 ms, 58.8 Hz: the world
-    message and the trial summary give the rate used); hfov_deg: the ``single`` view's
-    horizontal field of view [deg]; eye_height: the participant's eye above the road [m]
+    edges meet; ``hmd``: a WebXR ``immersive-vr`` headset where the browser offers one,
+    entered with the page's "Enter VR" button: the headset's ``local`` reference space is
+    placed at the rider's eye and heading, and the headset adds the head's own turning and
+    moving; where the browser offers none, the page says so and draws the ``single`` view);
+    rate_hz: how often the loop sends a frame of the scene [Hz], rounded to a whole number
+    of ticks (at a 1 ms step, 60 Hz is sent every 17 ms, 58.8 Hz: the world message and the
+    trial summary give the rate used); hfov_deg: the ``single`` view's horizontal field of
+    view [deg] (not with ``hmd``: a headset's optics set its own, and the page without a
+    headset keeps the default); eye_height: the participant's eye above the road [m]
     (None: the motion platform's ``head_height`` when the experiment has a platform, else
     the rider figure's head centre, :data:`bikesim.record.foxglove_scene.HEAD_HEIGHT`);
-    near and far: the nearest and
-    farthest distance drawn [m]; max_extrapolation_s: how far past its newest frame the
-    view moves the scene on [s]; sound: each vehicle's engine and tyre sound, on or off,
-    for every type or per type (a type left out of the mapping is on); sync_patch: the
-    photodiode patch, if any."""
+    near and far: the nearest and farthest distance drawn [m]; max_extrapolation_s: how
+    far past its newest frame the view moves the scene on [s]; sound: each vehicle's engine
+    and tyre sound, on or off, for every type or per type (a type left out of the mapping
+    is on); sync_patch: the photodiode patch, if any (not with ``hmd``: the patch is drawn
+    on the page, which a headset does not show)."""
 
-    preset: Literal["single", "hank"] = "single"
+    preset: Literal["single", "hank", "hmd"] = "single"
     rate_hz: float = Field(60.0, gt=0, le=MAX_RATE_HZ)
     hfov_deg: float = Field(90.0, gt=0, lt=180)
     eye_height: float | None = Field(None, gt=0, le=3)
@@ -80,6 +87,23 @@ class DisplaySettings(StrictModel):
     max_extrapolation_s: float = Field(0.05, ge=0, le=0.5)
     sound: bool | dict[VehicleTypeName, bool] = True
     sync_patch: SyncPatch | None = None
+
+    @field_validator("hfov_deg")
+    @classmethod
+    def _hfov_not_for_a_headset(cls, value: float, info: ValidationInfo) -> float:
+        if info.data.get("preset") == "hmd":
+            raise ValueError("a headset's own optics set its field of view; leave hfov_deg out "
+                             "with preset hmd")
+        return value
+
+    @field_validator("sync_patch")
+    @classmethod
+    def _patch_not_for_a_headset(cls, value: SyncPatch | None,
+                                 info: ValidationInfo) -> SyncPatch | None:
+        if value is not None and info.data.get("preset") == "hmd":
+            raise ValueError("the patch is drawn on the page, which a headset does not show; "
+                             "leave sync_patch out with preset hmd")
+        return value
 
     @model_validator(mode="after")
     def _near_before_far(self) -> DisplaySettings:

@@ -775,6 +775,7 @@ function aimAtScreen(target, corners, eye) {
 }
 
 window.addEventListener("resize", () => {
+  if (renderer.xr.isPresenting) return; // the headset sizes its own views
   renderer.setSize(window.innerWidth, window.innerHeight);
   fitCamera();
 });
@@ -800,6 +801,7 @@ function setWorld(world) {
   if (view.street) scene.add(view.street.group);
   fitCamera();
   placeSyncPatch();
+  offerHeadset();
   view.error = null;
   if (world && unknownScreen()) {
     const names = display().screens.map((s) => s.name).join(", ");
@@ -817,7 +819,7 @@ function setWorld(world) {
 // its first tick, so that the participant sees the street from the start.
 function reportWorldReady(world, received) {
   if (view.street) renderer.compile(scene, camera);
-  requestAnimationFrame(() => {
+  nextAnimationFrame(() => {
     send({ type: "world_ready", trial: world.trial, build_ms: performance.now() - received });
   });
 }
@@ -923,6 +925,10 @@ function takeFrame(frame) {
 // -- drawing ------------------------------------------------------------------------------
 
 function pointCamera(pose) {
+  if (renderer.xr.isPresenting) {
+    placeHeadset(pose);
+    return;
+  }
   const [x, y, z] = pose.eye;
   const screen = fixedScreen();
   if (screen) {
@@ -1032,6 +1038,135 @@ function placeSyncPatch() {
   syncPatch.style.background = "#000";
 }
 
+// -- a headset: the hmd preset --------------------------------------------------------------
+
+// With `preset: hmd` the page draws through WebXR's immersive-vr where the browser offers it
+// (a headset connected, a secure context: 127.0.0.1, localhost or https). A session needs a
+// user gesture, so the page shows an "Enter VR" button. While it presents, the headset's
+// `local` reference space (its origin where the head was when the session began, y up,
+// looking along −z) is placed at the rider's eye and heading from the frames, and the headset
+// adds the head's own turning and moving on top: the frames' eye is a point in the world, and
+// `local-floor` would put the eye at the participant's own standing height above the road.
+// The lean is not added: the headset shows the head's own roll (a leaning rig leans the head
+// with it), and a picture rolled on top would roll with no motion the head feels. The rig is a parent of the camera, so three.js places both eyes'
+// views in the world within the same animation frame. Where no headset is offered, the page
+// says why in one line and draws the single-screen view.
+
+const headset = {
+  state: null, // null (not the hmd preset), "checking", "unavailable", "offered" or "presenting"
+  notice: null, // the line shown: why no headset draws the view
+};
+// The local reference space's place in the world: at the eye, its −z along the heading.
+const headsetRig = new THREE.Group();
+
+const headsetNotice = document.createElement("div");
+Object.assign(headsetNotice.style, {
+  position: "fixed", left: "12px", top: "12px", zIndex: "2", padding: "6px 12px",
+  borderRadius: "4px", background: "rgba(30, 30, 30, 0.75)", color: "#eee",
+  font: "13px/1.4 system-ui, sans-serif",
+});
+headsetNotice.id = "xr-notice";
+headsetNotice.hidden = true;
+const enterVrButton = document.createElement("button");
+Object.assign(enterVrButton.style, {
+  position: "fixed", left: "50%", bottom: "24px", transform: "translateX(-50%)", zIndex: "4",
+  padding: "12px 28px", font: "20px system-ui, sans-serif", cursor: "pointer",
+});
+enterVrButton.id = "enter-vr";
+enterVrButton.textContent = "Enter VR";
+enterVrButton.hidden = true;
+enterVrButton.addEventListener("click", enterHeadset);
+document.body.append(headsetNotice, enterVrButton);
+
+function hmdPreset() {
+  return display().preset === "hmd";
+}
+
+// On each world: ask the browser once whether it offers a headset, and show the choice.
+async function offerHeadset() {
+  if (!view.world) return; // between trials: keep what is shown, and a session presenting
+  if (!hmdPreset()) {
+    if (renderer.xr.isPresenting) renderer.xr.getSession().end();
+    headset.state = null;
+    showHeadsetChoice();
+    return;
+  }
+  if (headset.state !== null) {
+    showHeadsetChoice();
+    return;
+  }
+  headset.state = "checking";
+  const reason = await whyNoHeadset();
+  headset.state = reason === null ? "offered" : "unavailable";
+  headset.notice = reason === null ? null
+    : `this browser offers no immersive-vr headset: ${reason}; showing the single view`;
+  renderer.xr.enabled = reason === null;
+  showHeadsetChoice();
+}
+
+// null when the browser offers an immersive-vr session, else why it does not.
+async function whyNoHeadset() {
+  if (!navigator.xr) {
+    return window.isSecureContext ? "it has no WebXR (navigator.xr)"
+      : "WebXR needs a secure context: open the view at 127.0.0.1, localhost or over https";
+  }
+  try {
+    if (await navigator.xr.isSessionSupported("immersive-vr")) return null;
+    return 'isSessionSupported("immersive-vr") is false';
+  } catch (error) {
+    return `isSessionSupported("immersive-vr") failed: ${error.message}`;
+  }
+}
+
+function showHeadsetChoice() {
+  const hmd = hmdPreset() && headset.state !== null;
+  enterVrButton.hidden = !(hmd && headset.state === "offered");
+  headsetNotice.hidden = !(hmd && headset.notice !== null && headset.state !== "presenting");
+  headsetNotice.textContent = headset.notice || "";
+}
+
+async function enterHeadset() {
+  if (headset.state !== "offered") return;
+  try {
+    const session = await navigator.xr.requestSession("immersive-vr", { requiredFeatures: ["local"] });
+    renderer.xr.setReferenceSpaceType("local");
+    await renderer.xr.setSession(session);
+    headsetRig.add(camera);
+    headset.state = "presenting";
+    headset.notice = null;
+    session.addEventListener("end", leaveHeadset);
+  } catch (error) {
+    // Offered still: the button stays, to try again.
+    headset.notice = `the headset refused a session: ${error.message}; showing the single view`;
+  }
+  showHeadsetChoice();
+}
+
+function leaveHeadset() {
+  headsetRig.remove(camera);
+  headset.state = "offered";
+  renderer.setSize(window.innerWidth, window.innerHeight);
+  fitCamera();
+  showHeadsetChoice();
+}
+
+// The rider frame (x along the heading, y left, z up) from the local space's (x right, y up,
+// z back): its axes' directions in the world.
+function placeHeadset(pose) {
+  const c = Math.cos(pose.heading), s = Math.sin(pose.heading);
+  headsetRig.position.set(...pose.eye);
+  headsetRig.quaternion.setFromRotationMatrix(new THREE.Matrix4().makeBasis(
+    new THREE.Vector3(s, -c, 0), new THREE.Vector3(0, 0, 1), new THREE.Vector3(-c, -s, 0)));
+  headsetRig.updateMatrixWorld(true);
+  view.camera = { position: [...pose.eye], heading: pose.heading, lean: 0, xr: true };
+}
+
+// While a headset presents, the window's animation frames may stop: the session's run on.
+function nextAnimationFrame(callback) {
+  const session = renderer.xr.getSession();
+  return session ? session.requestAnimationFrame(callback) : requestAnimationFrame(callback);
+}
+
 function render(timestampMs) {
   reportDrawn(timestampMs);
   const newest = view.frames[view.frames.length - 1];
@@ -1094,6 +1229,7 @@ window.bikesimView = {
       error: view.error,
       audio: { sources: positionalAudioCount(), context: sounds.context() ? sounds.context().state : null },
       sync_patch: syncPatch.hidden ? null : syncPatch.style.background,
+      xr: headset.state,
     };
   },
   // The ids of the vehicles that carry a sound source now.
