@@ -5,12 +5,15 @@ The settings are checked through the real ``bikesim validate``. The page runs in
 headless Chromium, which offers no headset (the page's own ``navigator.xr`` says so, and the
 test asks it first): the page must say so, draw the street from the eye as the camera model
 projects it, and keep reporting each drawn frame, with no console errors. Chromium here has no
-WebXR test device to present to (its WebXR Test API, ``navigator.xr.test``, needs the mojom
-bindings of a Chromium build's web tests), so the presenting path is not run here.
+WebXR device to present to (its Linux build has no OpenXR runtime, and its WebXR Test API,
+``navigator.xr.test``, needs the mojom bindings a Chromium build generates for its web tests),
+so no session runs here: what a presenting headset's view would be is tested through the
+page's own composition of the eye pose and a head pose.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -163,6 +166,46 @@ def test_without_a_headset_each_drawn_frame_is_still_reported(
         original = sent[report["seq"]]
         assert (report["tick"], report["mono_ns"]) == (original["tick"], original["mono_ns"])
         assert 0 < report["drawn_ns"] - report["mono_ns"] < 1_000_000_000
+    assert view.page.errors == []
+
+
+@pytest.mark.parametrize(("head_position", "yaw", "pitch"), [
+    ((0.0, 0.0, 0.0), 0.0, 0.0),
+    ((0.0, 0.0, 0.0), math.radians(30), 0.0),  # the head turned 30° to the left
+    ((0.0, 0.0, 0.0), 0.0, math.radians(-20)),  # … and 20° down
+    ((0.1, 0.05, -0.2), math.radians(-45), math.radians(10)),  # moved right, up and forward
+], ids=["still", "turned-left", "looking-down", "moved-and-turned"])
+def test_a_headsets_view_is_its_head_pose_about_the_riders_eye_and_heading(
+        start_view: Callable[..., View], head_position: tuple[float, float, float], yaw: float,
+        pitch: float) -> None:
+    """The eye pose to the camera pose, as the page composes them while a headset presents
+    (the session itself cannot run here, see the module's docstring). The head pose is in
+    WebXR's local space: x right, y up, z back; turned ``yaw`` about its up (to the left
+    when positive), then ``pitch`` about its right (up when positive). The expected pose
+    follows from the definitions: the local space's forward lies along the heading."""
+    view = start_view(hmd_world())
+    eye, heading = [3.0, -1.75, 1.2], 0.7
+    # The quaternion [x, y, z, w] of the yaw about y, then the pitch about the turned x.
+    cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    orientation = [cy * sp, sy * cp, -sy * sp, cy * cp]
+    got = view.page.page.evaluate(
+        "([eye, heading, position, orientation]) => "
+        "window.bikesimView.headsetViewAt(eye, heading, position, orientation)",
+        [eye, heading, list(head_position), orientation])
+    forward_h = (math.cos(heading), math.sin(heading), 0.0)
+    left_h = (-math.sin(heading), math.cos(heading), 0.0)
+    up = (0.0, 0.0, 1.0)
+    right_x, up_y, back_z = head_position
+    position = [e - right_x * lh + up_y * u - back_z * fh
+                for e, lh, u, fh in zip(eye, left_h, up, forward_h, strict=True)]
+    direction = heading + yaw
+    forward = [math.cos(pitch) * math.cos(direction), math.cos(pitch) * math.sin(direction),
+               math.sin(pitch)]
+    head_up = [-math.sin(pitch) * math.cos(direction), -math.sin(pitch) * math.sin(direction),
+               math.cos(pitch)]
+    assert got["position"] == pytest.approx(position, abs=1e-6)
+    assert got["forward"] == pytest.approx(forward, abs=1e-6)
+    assert got["up"] == pytest.approx(head_up, abs=1e-6)
     assert view.page.errors == []
 
 

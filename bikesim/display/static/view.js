@@ -1150,15 +1150,35 @@ function leaveHeadset() {
   showHeadsetChoice();
 }
 
-// The rider frame (x along the heading, y left, z up) from the local space's (x right, y up,
-// z back): its axes' directions in the world.
-function placeHeadset(pose) {
-  const c = Math.cos(pose.heading), s = Math.sin(pose.heading);
-  headsetRig.position.set(...pose.eye);
-  headsetRig.quaternion.setFromRotationMatrix(new THREE.Matrix4().makeBasis(
+// The local space's origin at the eye, and its axes (x right, y up, z back) in the world: right
+// of the heading, up, and against the heading.
+function placeLocalSpace(target, eye, heading) {
+  const c = Math.cos(heading), s = Math.sin(heading);
+  target.position.set(...eye);
+  target.quaternion.setFromRotationMatrix(new THREE.Matrix4().makeBasis(
     new THREE.Vector3(s, -c, 0), new THREE.Vector3(0, 0, 1), new THREE.Vector3(-c, -s, 0)));
-  headsetRig.updateMatrixWorld(true);
+  target.updateMatrixWorld(true);
+}
+
+function placeHeadset(pose) {
+  placeLocalSpace(headsetRig, pose.eye, pose.heading);
   view.camera = { position: [...pose.eye], heading: pose.heading, lean: 0, xr: true };
+}
+
+// Where the headset's view is in the world for the rider's eye and heading and a head pose
+// in the local space (position [m], orientation a quaternion [x, y, z, w]), composed as
+// three.js composes a presenting camera with its parent: {position, forward, up}.
+function headsetViewAt(eye, heading, headPosition, headOrientation) {
+  const origin = new THREE.Group();
+  const head = new THREE.Object3D();
+  origin.add(head);
+  placeLocalSpace(origin, eye, heading);
+  head.position.set(...headPosition);
+  head.quaternion.set(...headOrientation);
+  head.updateMatrixWorld(true);
+  const axis = (x, y, z) => new THREE.Vector3(x, y, z).transformDirection(head.matrixWorld).toArray();
+  return { position: new THREE.Vector3().setFromMatrixPosition(head.matrixWorld).toArray(),
+           forward: axis(0, 0, -1), up: axis(0, 1, 0) };
 }
 
 // While a headset presents, the window's animation frames may stop: the session's run on.
@@ -1242,6 +1262,7 @@ window.bikesimView = {
       rolloff: sound.audio.getRolloffFactor(),
     }));
   },
+  headsetViewAt,
   pause() {
     view.pauseAtT = null;
     if (!view.paused) {
