@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from playwright.sync_api import Browser
 
 from bikesim.display.camera import Camera
 from bikesim.display.protocol import decode, encode
@@ -28,13 +29,14 @@ from bikesim.display.world import RiddenVehicle, eye_height, world_message
 from bikesim.foundation.network import read_lanes
 from bikesim.traffic.scenario import load_scenario
 from tests.conftest import TWO_LANE_STREET, run_cli
-from tests.display.browser import VIEWPORT, chromium, open_page
+from tests.display.browser import CHROMIUM_ARGS, VIEWPORT, chromium, chromium_path, open_page
 from tests.display.scene_server import (
     EYE_HEIGHT,
     RED_CAR,
     VEHICLE_TYPES,
     View,
     near,
+    running_server,
     start_view,
     street_world,
     vehicle,
@@ -156,11 +158,12 @@ def test_without_a_headset_each_drawn_frame_is_still_reported(
     view = start_view(hmd_world())
     view.page.page.wait_for_function("window.bikesimView.state().xr === 'unavailable'")
     sent = {}
-    for _ in range(20):
+    drawn: list[dict[str, Any]] = []
+    deadline = time.monotonic() + 30  # a frame every 30 ms until five are drawn, however slowly
+    while len(drawn) < 5 and time.monotonic() < deadline:
         message = view.send(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=8.0)])
         sent[message["seq"]] = message
-        time.sleep(0.03)
-    drawn = view.server.reports("drawn", 5.0, until=5)
+        drawn += view.server.reports("drawn", 0.03, until=5 - len(drawn))
     assert len(drawn) >= 5
     for report in drawn:
         original = sent[report["seq"]]
@@ -207,6 +210,43 @@ def test_a_headsets_view_is_its_head_pose_about_the_riders_eye_and_heading(
     assert got["forward"] == pytest.approx(forward, abs=1e-6)
     assert got["up"] == pytest.approx(head_up, abs=1e-6)
     assert view.page.errors == []
+
+
+LAB_HOST = "bikesim-rig.test"  # a name for the rig's address, as another PC on the lab network has
+
+
+@pytest.fixture
+def lab_browser(chromium: Browser) -> Iterator[Browser]:
+    """Chromium that reaches the view server (on 127.0.0.1) by :data:`LAB_HOST`, as a PC on the
+    lab network reaches the rig by its name: a page there is not a secure context."""
+    browser = chromium.browser_type.launch(
+        executable_path=str(chromium_path()), headless=True,
+        args=[*CHROMIUM_ARGS, f"--host-resolver-rules=MAP {LAB_HOST} 127.0.0.1"])
+    try:
+        yield browser
+    finally:
+        browser.close()
+
+
+def test_a_page_that_is_not_a_secure_context_says_to_open_it_at_the_loopback(
+        tmp_path: Path, lab_browser: Browser) -> None:
+    with running_server(tmp_path / "server.log") as server:
+        server.send_loop_message(hmd_world())
+        context = lab_browser.new_context(viewport=VIEWPORT, device_scale_factor=1)
+        page = context.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.goto(f"http://{LAB_HOST}:{server.http_port}/view")
+        assert page.evaluate("[window.isSecureContext, typeof navigator.xr]") == [False, "undefined"]
+        page.wait_for_function("window.bikesimView && window.bikesimView.state().xr === 'unavailable'")
+        notice = page.locator("#xr-notice")
+        assert notice.is_visible()
+        text = notice.inner_text()
+        assert text.startswith(NOTICE) and "secure context" in text
+        assert "127.0.0.1 or localhost" in text
+        assert errors == []
+        context.close()
 
 
 def test_other_presets_show_neither_the_line_nor_the_button(

@@ -1108,7 +1108,7 @@ async function offerHeadset() {
 async function whyNoHeadset() {
   if (!navigator.xr) {
     return window.isSecureContext ? "it has no WebXR (navigator.xr)"
-      : "WebXR needs a secure context: open the view at 127.0.0.1, localhost or over https";
+      : "WebXR needs a secure context: open the view at 127.0.0.1 or localhost";
   }
   try {
     if (await navigator.xr.isSessionSupported("immersive-vr")) return null;
@@ -1144,7 +1144,8 @@ async function enterHeadset() {
 
 function leaveHeadset() {
   headsetRig.remove(camera);
-  headset.state = "offered";
+  // Ended by a trial of another preset (see offerHeadset), or by the participant.
+  headset.state = view.world && !hmdPreset() ? null : "offered";
   renderer.setSize(window.innerWidth, window.innerHeight);
   fitCamera();
   showHeadsetChoice();
