@@ -20,7 +20,7 @@ dest="$root/bikesim/display/static/three"
 # What the page imports: three.module.js imports three.core.js. Add an addon here as a path
 # inside the package (e.g. examples/jsm/utils/CameraUtils.js); it lands in addons/.
 files="build/three.module.js build/three.core.js LICENSE"
-addons=""
+addons="examples/jsm/controls/OrbitControls.js"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
