@@ -32,3 +32,11 @@ def decode(data: bytes | str) -> Message:
 
 def end_message(tick: int, outcome: str) -> Message:
     return {"type": "end", "version": VERSION, "tick": tick, "outcome": outcome}
+
+
+def replay_message(*, t: float, duration: float, playing: bool, speed: float) -> Message:
+    """A replay's playback state (``bikesim view`` only; a live run never sends one): the
+    frame shown is at ``t`` [s] of a trial ``duration`` [s] long, played at ``speed`` times
+    real time when ``playing``."""
+    return {"type": "replay", "version": VERSION, "t": t, "duration": duration,
+            "playing": playing, "speed": speed}

@@ -13,11 +13,12 @@ What it is fed, and what it tells the loop:
   newest frame it has not been sent and a sender that sends the slot whenever the renderer is
   ready: a frame overwritten before it went out is skipped for that renderer (and counted),
   never queued, and the datagram handler never waits for anyone.
-- Each stdin line is a ``world`` or ``end`` message for every renderer; the latest world goes to
-  renderers that join during a trial. End of stdin ends the session: the server closes its
-  renderers and exits 0.
-- To the address the last frame came from it sends, by UDP, each renderer's ``drawn`` report
-  (with the renderer's ``screen`` added), and once a second, and at the end, a ``server``
+- Each stdin line is a ``world``, ``replay`` or ``end`` message for every renderer; the latest
+  world, and in a replay its latest playback state, go to renderers that join during a trial.
+  End of stdin ends the session: the server closes its renderers and exits 0.
+- To the address the last frame came from it sends, by UDP, each renderer's ``drawn``,
+  ``world_ready`` and ``replay_control`` message (with the renderer's ``screen`` added), and once
+  a second, and at the end, a ``server``
   message with its counts.
 
 Logs go to stderr, and only for real problems.
@@ -211,6 +212,7 @@ class ViewServer:
         self.counts = Counts()
         self.renderers: set[Renderer] = set()
         self.world: str | None = None
+        self.replay: str | None = None  # a replay's latest playback state
         self.frame_source: tuple[str, int] | None = None
         self.udp: asyncio.DatagramTransport | None = None
 
@@ -228,7 +230,8 @@ class ViewServer:
             renderer.offer_frame(frame)
 
     def loop_message(self, line: bytes) -> None:
-        """One stdin line: a world (kept for late joiners) or an end (which clears it)."""
+        """One stdin line: a world or a replay's playback state (kept for late joiners) or an
+        end (which clears both)."""
         message = _json_object(line)
         if message is None:
             if line.strip():
@@ -236,12 +239,16 @@ class ViewServer:
             return
         text = line.decode("utf-8").strip()
         kind = message.get("type")
-        if kind not in ("world", "end"):
-            log(f"stdin: a {kind!r} message, ignored; only world and end come this way")
+        if kind not in ("world", "replay", "end"):
+            log(f"stdin: a {kind!r} message, ignored; only world, replay and end come this way")
             return
         for renderer in self.renderers:
             renderer.send_in_order(text, after_pending_frame=True)
-        self.world = text if kind == "world" else None
+        if kind == "replay":
+            self.replay = text
+        else:
+            self.world = text if kind == "world" else None
+            self.replay = None
 
     def report(self, message: dict[str, Any]) -> None:
         """Send one message to the loop, at the address its frames come from."""
@@ -298,8 +305,9 @@ class ViewServer:
         renderer.send_in_order(orjson.dumps({"type": "hello", "protocol": PROTOCOL,
                                              "version": VERSION, "clock": "monotonic_ns"}).decode(),
                                after_pending_frame=False)
-        if self.world is not None:
-            renderer.send_in_order(self.world, after_pending_frame=False)
+        for joined in (self.world, self.replay):
+            if joined is not None:
+                renderer.send_in_order(joined, after_pending_frame=False)
         self.renderers.add(renderer)
         self.report_counts()  # the loop may be waiting for its first renderer
         return renderer
@@ -310,7 +318,7 @@ class ViewServer:
         if request is not None and kind == "ping":
             pong = {"type": "pong", "t0": request.get("t0"), "server_ns": time.monotonic_ns()}
             renderer.send_in_order(orjson.dumps(pong).decode(), after_pending_frame=False)
-        elif request is not None and kind in ("drawn", "world_ready"):
+        elif request is not None and kind in ("drawn", "world_ready", "replay_control"):
             self.report({**request, "screen": renderer.screen})
         else:
             log(f"renderer {renderer.screen!r}: unexpected message ignored: {str(message)[:80]!r}")

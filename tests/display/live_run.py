@@ -100,6 +100,35 @@ def live_run(experiment: Path, out: Path, *options: str) -> Iterator[LiveRun]:
         process.wait()
 
 
+@contextmanager
+def replaying(trial: Path, *options: str) -> Iterator[tuple[subprocess.Popen[str], str]]:
+    """``bikesim view TRIAL --port 127.0.0.1:0 OPTIONS``, with the address it serves once it
+    does; it is killed at the end if it is still running."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "bikesim", "view", str(trial), "--port", "127.0.0.1:0", *options],
+        cwd=ROOT, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        env=dict(os.environ, COLUMNS="200"))
+    try:
+        assert process.stdout is not None
+        first = process.stdout.readline()
+        match = re.search(r"at (http://\S+/view)", first)
+        assert match is not None, first
+        yield process, match.group(1)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.wait()
+
+
+SEEK_SCRIPT = """(t) => {
+    const timeline = document.getElementById("replay-timeline");
+    timeline.value = String(t);
+    timeline.dispatchEvent(new Event("input"));
+    timeline.dispatchEvent(new Event("change"));
+}"""
+"""A replay page's timeline moved to ``t`` [s] (the argument), as a drag of it that ends there."""
+
+
 class Subscriber:
     """A renderer that keeps every message it is sent, until the trial's end; it has nothing
     to build, so it reports each world ready at once."""

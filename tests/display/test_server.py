@@ -18,6 +18,7 @@ import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
+from bikesim.display.protocol import replay_message
 from tests.display.scene_server import SceneServer, frame, running_server, street_world, vehicle
 
 SUBSCRIBE = {"type": "subscribe", "protocol": "bikesim.scene", "version": 1, "screen": "centre"}
@@ -90,6 +91,36 @@ def test_a_late_renderer_gets_the_current_world_and_none_after_the_end(server: S
         first = frame(0, eye=EYE)
         server.send_frame(first)
         assert receive(after_end) == first  # no world in between
+
+
+def test_a_replays_state_goes_to_every_renderer_and_to_late_ones_after_the_world(
+        server: SceneServer) -> None:
+    world = street_world()
+    state = replay_message(t=1.25, duration=7.0, playing=False, speed=2.0)
+    server.send_loop_message(world)
+    with subscribe(server) as early:
+        assert receive(early) == world
+        server.send_loop_message(state)
+        assert receive(early) == state
+    with subscribe(server) as late:
+        assert receive(late) == world
+        assert receive(late) == state
+    server.send_loop_message({"type": "end", "version": 1, "tick": 1, "outcome": "cleared"})
+    time.sleep(0.2)
+    with subscribe(server) as after_end:
+        first = frame(0, eye=EYE)
+        server.send_frame(first)
+        assert receive(after_end) == first  # neither world nor replay state in between
+
+
+def test_a_replay_control_goes_back_to_the_frame_sender_with_the_screen(
+        server: SceneServer) -> None:
+    with subscribe(server) as client:
+        server.send_frame(frame(0, eye=EYE))  # the loop's address: where frames come from
+        receive(client)
+        control = {"type": "replay_control", "version": 1, "seek": 3.5}
+        client.send(orjson.dumps(control).decode())
+        assert server.reports("replay_control", 5.0) == [{**control, "screen": "centre"}]
 
 
 def test_a_renderer_of_another_version_is_told_and_closed_with_4001(server: SceneServer) -> None:

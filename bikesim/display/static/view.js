@@ -10,6 +10,7 @@
 // headings in radians counter-clockwise from +x, lean positive to the rider's right.
 
 import * as THREE from "three";
+import { OrbitControls } from "three/addons/OrbitControls.js";
 
 const PROTOCOL = "bikesim.scene";
 const VERSION = 1;
@@ -879,10 +880,14 @@ function connect() {
         if (view.paused) view.deferredWorld = { world: message.type === "world" ? message : null };
         else setWorld(message.type === "world" ? message : null);
         if (message.type === "world") reportWorldReady(message, received);
+        else closeReplay();
         break;
       }
       case "frame":
         takeFrame(message);
+        break;
+      case "replay":
+        onReplay(message);
         break;
       case "error":
         view.error = message;
@@ -1032,13 +1037,215 @@ function placeSyncPatch() {
   syncPatch.style.background = "#000";
 }
 
+// ---------------------------------------------------------------------------------------
+// The replay's controls. Only `bikesim view` sends `replay` messages (a live run never does),
+// so only a replay's window shows the bar, and a participant's shows nothing but the street:
+// play and pause, a timeline to seek on, the speed, and the rider's eye or a free camera
+// (drag to orbit, right-drag to pan, wheel to zoom). The replay process keeps the clock; the
+// bar only asks it (`replay_control`) and shows what it says (`replay`) and what is drawn.
+
+const REPLAY_SPEEDS = [0.25, 0.5, 1, 2, 4]; // times real time; --speed adds its own
+const FREE_CAMERA_TARGET_M = 10; // the free camera starts at the eye, orbiting this far ahead
+const FREE_CAMERA_MAX_POLAR = Math.PI / 2 - 0.02; // [rad] from straight down: just above level
+const FREE_CAMERA_LAYER = 1; // what only the free camera draws: the rider, unseen from the eye
+const RIDER_MARKER_COLOUR = [255, 140, 0];
+
+const replay = {
+  state: null, // the newest `replay` message: {t, duration, playing, speed}
+  bar: null, // its elements, once a replay has begun
+  mode: "eye", // or "free"
+  freeCamera: null,
+  controls: null,
+  riderMarker: null,
+  scrubbing: false, // the timeline is being dragged: drawn frames do not move it
+};
+
+function formatSeconds(t) {
+  return `${t.toFixed(2)} s`;
+}
+
+function sendReplayControl(fields) {
+  send({ type: "replay_control", version: VERSION, ...fields });
+}
+
+function onReplay(message) {
+  const resumed = message.playing && !(replay.state && replay.state.playing);
+  // The motion is carried forward from now, not from when the held frame came.
+  if (resumed) view.newestArrivalMs = Math.max(view.newestArrivalMs, performance.now());
+  replay.state = message;
+  if (!replay.bar) buildReplayBar();
+  showReplayState();
+}
+
+// How fast the trial's time runs on this page's clock: 1 live, the replay's speed, 0 paused.
+function playbackRate() {
+  if (!replay.state) return 1;
+  return replay.state.playing ? replay.state.speed : 0;
+}
+
+function replayElement(tag, id, attributes = {}) {
+  const element = document.createElement(tag);
+  element.id = id;
+  for (const [name, value] of Object.entries(attributes)) element.setAttribute(name, value);
+  return element;
+}
+
+function buildReplayBar() {
+  const root = replayElement("div", "replay-bar", { role: "toolbar", "aria-label": "replay" });
+  const play = replayElement("button", "replay-play", { type: "button" });
+  const timeline = replayElement("input", "replay-timeline",
+                                 { type: "range", min: "0", step: "0.001", "aria-label": "time" });
+  const time = replayElement("span", "replay-time");
+  const speed = replayElement("select", "replay-speed", { "aria-label": "speed" });
+  const eye = replayElement("button", "replay-eye", { type: "button" });
+  const free = replayElement("button", "replay-free", { type: "button" });
+  eye.textContent = "rider's eye";
+  free.textContent = "free camera";
+  root.append(play, timeline, time, speed, eye, free);
+  document.body.appendChild(root);
+  replay.bar = { root, play, timeline, time, speed, eye, free };
+
+  play.addEventListener("click", () => sendReplayControl({ playing: !replay.state.playing }));
+  const seek = () => sendReplayControl({ seek: Number(timeline.value) });
+  timeline.addEventListener("pointerdown", () => { replay.scrubbing = true; });
+  timeline.addEventListener("input", () => {
+    time.textContent = `${formatSeconds(Number(timeline.value))} / ${formatSeconds(replay.state.duration)}`;
+    seek();
+  });
+  timeline.addEventListener("change", () => {
+    replay.scrubbing = false;
+    seek();
+  });
+  speed.addEventListener("change", () => sendReplayControl({ speed: Number(speed.value) }));
+  eye.addEventListener("click", () => setCameraMode("eye"));
+  free.addEventListener("click", () => setCameraMode("free"));
+  setCameraMode("eye");
+}
+
+function showReplayState() {
+  const { play, timeline, time, speed } = replay.bar;
+  const state = replay.state;
+  play.textContent = state.playing ? "❚❚ pause" : "▶ play";
+  timeline.max = String(state.duration);
+  if (!replay.scrubbing) timeline.value = String(state.t);
+  time.textContent = `${formatSeconds(Number(timeline.value))} / ${formatSeconds(state.duration)}`;
+  const speeds = [...new Set([...REPLAY_SPEEDS, state.speed])].sort((a, b) => a - b);
+  if (speed.options.length !== speeds.length) {
+    speed.replaceChildren(...speeds.map((s) => new Option(`${s}×`, String(s))));
+  }
+  speed.value = String(state.speed);
+}
+
+// Called once per drawn frame: the timeline follows the frame drawn, and the free camera
+// sees where the rider is.
+function showReplayFrame(frame, pose) {
+  if (!replay.bar) return;
+  if (!replay.scrubbing) {
+    replay.bar.timeline.value = String(frame.t);
+    replay.bar.time.textContent = `${formatSeconds(frame.t)} / ${formatSeconds(replay.state.duration)}`;
+  }
+  if (replay.mode === "free") placeRiderMarker(pose);
+}
+
+// The ridden vehicle's footprint, up to the eye, leaning with it: seen by the free camera only.
+function placeRiderMarker(pose) {
+  const rider = (view.world && view.world.rider) || {};
+  if (!replay.riderMarker) {
+    const box = new THREE.Mesh(unitBox, unlit(RIDER_MARKER_COLOUR));
+    box.layers.set(FREE_CAMERA_LAYER);
+    replay.riderMarker = new THREE.Group().add(box);
+    scene.add(replay.riderMarker);
+  }
+  const [box] = replay.riderMarker.children;
+  const length = rider.length || 1.8, width = rider.width || 0.6;
+  const height = rider.eye_height || pose.eye[2];
+  box.scale.set(length, width, height);
+  box.position.set(0, 0, height / 2);
+  // The eye is eye_back behind the front; the footprint's centre half a length behind it.
+  const back = length / 2 - (rider.eye_back || 0);
+  replay.riderMarker.position.set(pose.eye[0] - back * Math.cos(pose.heading),
+                                  pose.eye[1] - back * Math.sin(pose.heading), 0);
+  replay.riderMarker.rotation.set(pose.lean, 0, pose.heading, "ZYX");
+}
+
+function setCameraMode(mode) {
+  if (mode === "free") startFreeCamera();
+  replay.mode = mode;
+  if (replay.controls) replay.controls.enabled = mode === "free";
+  if (replay.riderMarker) replay.riderMarker.visible = mode === "free";
+  replay.bar.eye.setAttribute("aria-pressed", String(mode === "eye"));
+  replay.bar.free.setAttribute("aria-pressed", String(mode === "free"));
+}
+
+// The free camera starts where the eye is, looking along the heading; the eye's own camera
+// is never moved by it, so going back to the eye is exactly the rider's view again.
+function startFreeCamera() {
+  if (!replay.freeCamera) {
+    replay.freeCamera = new THREE.PerspectiveCamera();
+    replay.freeCamera.up.set(0, 0, 1); // before the controls, which orbit about camera.up
+    replay.freeCamera.layers.enable(FREE_CAMERA_LAYER);
+    replay.controls = new OrbitControls(replay.freeCamera, renderer.domElement);
+    replay.controls.screenSpacePanning = false; // pan along the ground
+    replay.controls.maxPolarAngle = FREE_CAMERA_MAX_POLAR; // and never below it
+  }
+  fitFreeCamera();
+  const [x, y, z] = view.camera.position;
+  const heading = view.camera.heading;
+  replay.freeCamera.position.set(x, y, z);
+  replay.controls.target.set(x + FREE_CAMERA_TARGET_M * Math.cos(heading),
+                             y + FREE_CAMERA_TARGET_M * Math.sin(heading), z);
+  replay.controls.update();
+}
+
+function fitFreeCamera() {
+  const free = replay.freeCamera;
+  if (!free) return;
+  free.fov = camera.fov;
+  free.aspect = window.innerWidth / window.innerHeight;
+  free.near = display().near || 0.1;
+  free.far = display().far || 1000;
+  free.updateProjectionMatrix();
+}
+window.addEventListener("resize", fitFreeCamera);
+
+// The camera the picture is drawn with: the eye's, unless a replay's bar chose the free one.
+function shownCamera() {
+  return replay.mode === "free" && replay.freeCamera ? replay.freeCamera : camera;
+}
+
+// A replay's end (it was left alone to its last frame): the bar goes with it.
+function closeReplay() {
+  if (replay.bar) {
+    setCameraMode("eye");
+    replay.bar.root.remove();
+  }
+  replay.bar = null;
+  replay.state = null;
+}
+
+function replayView() {
+  if (!replay.state) return null;
+  const { t, duration, playing, speed } = replay.state;
+  return { t, duration, playing, speed, camera: replay.mode, bar: Boolean(replay.bar),
+           rider_colour: RIDER_MARKER_COLOUR };
+}
+
+function shownCameraView() {
+  const shown = shownCamera();
+  return {
+    mode: shown === camera ? "eye" : "free",
+    matrix_world: shown.matrixWorld.toArray(),
+    projection: shown.projectionMatrix.toArray(),
+  };
+}
+
 function render(timestampMs) {
   reportDrawn(timestampMs);
   const newest = view.frames[view.frames.length - 1];
   if (newest) {
     const cap = display().max_extrapolation_s ?? DEFAULT_MAX_EXTRAPOLATION_S;
     const now = view.paused ? view.pausedAtMs : performance.now();
-    const dt = Math.min(cap, Math.max(0, (now - view.newestArrivalMs) / 1000));
+    const dt = Math.min(cap, Math.max(0, (playbackRate() * (now - view.newestArrivalMs)) / 1000));
     const pose = extrapolate(newest, view.frames[view.frames.length - 2], dt);
     pointCamera(pose);
     vehicles.show(pose.vehicles);
@@ -1046,8 +1253,9 @@ function render(timestampMs) {
     view.drawnVehicles = pose.vehicles.map(([id, , x, y, z, heading]) => [id, x, y, z, heading]);
     view.drawn = newest;
     syncPatch.style.background = newest.patch ? "#fff" : "#000";
+    showReplayFrame(newest, pose);
   }
-  renderer.render(scene, camera);
+  renderer.render(scene, shownCamera());
   view.renderedAtMs = performance.now();
 }
 
@@ -1094,6 +1302,8 @@ window.bikesimView = {
       error: view.error,
       audio: { sources: positionalAudioCount(), context: sounds.context() ? sounds.context().state : null },
       sync_patch: syncPatch.hidden ? null : syncPatch.style.background,
+      replay: replayView(),
+      shown_camera: shownCameraView(),
     };
   },
   // The ids of the vehicles that carry a sound source now.
