@@ -8,13 +8,16 @@ with ``bikesimView.pauseAt``, on the first frame at or after :data:`HOLD_T` of t
 trial, when a car crosses in front: view-single.png (1280 × 720). Then the same
 with the demo's display set to the ``hank`` preset, one window per screen, each holding the
 same frame: view-hank-left.png, -centre, -right and -floor (750 × 600: the walls' 3.0 m ×
-2.4 m).
+2.4 m). Last, ``bikesim view`` replays the single run's first trial from its file, paused at
+:data:`REPLAY_T` with the free camera turned to look down on the crossing from behind the
+rider: view-replay.png (1280 × 720), the replay's bar along its bottom.
 """
 
 from __future__ import annotations
 
 import argparse
 import re
+import signal
 import sys
 import tempfile
 from collections.abc import Iterator, Sequence
@@ -28,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tests.display.browser import CHROMIUM_ARGS, chromium_path  # noqa: E402
-from tests.display.live_run import live_run  # noqa: E402
+from tests.display.live_run import SEEK_SCRIPT, live_run, replaying  # noqa: E402
 
 DEMO = ROOT / "experiments" / "demo.yaml"
 HOLD_T = 3.0
@@ -45,6 +48,13 @@ SINGLE: ViewportSize = {"width": 1280, "height": 720}
 SCREEN: ViewportSize = {"width": 750, "height": 600}
 HANK_SCREENS = ("left", "centre", "right", "floor")
 HOLD_TIMEOUT_MS = 180_000
+REPLAY_T = 1.6
+"""The replay's moment: 1.6 s into the demo's first trial, when the near lane's first car
+(a 2.0 s lag) is 4.5 m from the rider's path and the rider waits at the kerb."""
+REPLAY_ORBIT = ((640, 300), (610, 355))
+"""The drag [px] that turns the free camera from the eye to behind and above the rider."""
+REPLAY_ZOOM = 1800
+"""The wheel's turn (its deltaY [px]) that takes the free camera back from the crossing."""
 
 
 def hank_demo(folder: Path) -> Path:
@@ -95,6 +105,34 @@ def held(page: Page) -> dict[str, Any]:
     return state
 
 
+def replay_picture(browser: Browser, trial: Path, path: Path) -> dict[str, Any]:
+    """``bikesim view TRIAL``, paused at :data:`REPLAY_T` and seen from the free camera."""
+    with replaying(trial) as (process, url):
+        page = browser.new_context(viewport=SINGLE, device_scale_factor=1).new_page()
+        page.goto(url)
+        state = "window.bikesimView.state()"
+        page.wait_for_function(f"{state}.replay !== null && {state}.t !== null",
+                               timeout=HOLD_TIMEOUT_MS)
+        page.click("#replay-play")  # pause
+        page.wait_for_function(f"!{state}.replay.playing", timeout=HOLD_TIMEOUT_MS)
+        page.evaluate(SEEK_SCRIPT, REPLAY_T)
+        page.wait_for_function(f"{state}.t <= {REPLAY_T} && {state}.t > {REPLAY_T - 0.02}",
+                               timeout=HOLD_TIMEOUT_MS)
+        page.click("#replay-free")
+        (x0, y0), (x1, y1) = REPLAY_ORBIT
+        page.mouse.move(x0, y0)
+        page.mouse.down()
+        page.mouse.move(x1, y1, steps=12)
+        page.mouse.up()
+        page.mouse.wheel(0, REPLAY_ZOOM)
+        page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+        page.screenshot(path=path)
+        shown: dict[str, Any] = page.evaluate(state)
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=30)
+    return shown
+
+
 def write_pictures(out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -123,6 +161,11 @@ def write_pictures(out: Path) -> list[Path]:
                     page.screenshot(path=written[-1])
                 print(f"hank: trial {states['centre']['trial']}, t = {states['centre']['t']} s, "
                       f"frame {seqs['centre']}", file=sys.stderr)
+            [first_trial] = (folder / "single").glob("*/*/trial-001.mcap")
+            written.append(out / "view-replay.png")
+            state = replay_picture(browser, first_trial, written[-1])
+            print(f"replay: t = {state['t']} s, {state['vehicles']} vehicles, "
+                  f"{state['replay']['camera']} camera", file=sys.stderr)
         finally:
             browser.close()
     return written

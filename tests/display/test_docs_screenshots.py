@@ -1,5 +1,6 @@
-"""scripts/docs_screenshots.py writes the documentation's five pictures of the demo's view,
-each of its size and none blank, the hank screens all held on one frame."""
+"""scripts/docs_screenshots.py writes the documentation's six pictures of the demo's view,
+each of its size and none blank, the hank screens all held on one frame, and the replay seen
+from its free camera."""
 
 from __future__ import annotations
 
@@ -17,10 +18,10 @@ __all__ = ["chromium"]  # the fixture: it skips without the browser, and fails u
 
 PICTURES = {"view-single.png": (1280, 720), "view-hank-left.png": (750, 600),
             "view-hank-centre.png": (750, 600), "view-hank-right.png": (750, 600),
-            "view-hank-floor.png": (750, 600)}
+            "view-hank-floor.png": (750, 600), "view-replay.png": (1280, 720)}
 
 
-def test_the_script_writes_the_five_pictures_and_none_is_blank(
+def test_the_script_writes_the_six_pictures_and_none_is_blank(
         tmp_path: Path, chromium: object) -> None:
     done = subprocess.run([sys.executable, str(ROOT / "scripts" / "docs_screenshots.py"),
                            "--out", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
@@ -35,3 +36,4 @@ def test_the_script_writes_the_five_pictures_and_none_is_blank(
         assert len(np.unique(pixels.reshape(-1, 3), axis=0)) >= 3, name
         assert pixels.std() > 10, name
     assert "hank: trial" in done.stderr and "single: trial" in done.stderr
+    assert "free camera" in done.stderr
