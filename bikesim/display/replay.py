@@ -97,7 +97,7 @@ class Playback:
         toggled = isinstance(playing, bool) and playing != self.playing
         if toggled:
             self.playing = bool(playing)
-            if self.playing and self.next_index >= len(self.times):
+            if self.playing and self.times and self.next_index >= len(self.times):
                 self.next_index, jump = 0, True  # play at the end starts again
         if jump or toggled:
             # The frame to show next is due now; the ones after it at their times from it.

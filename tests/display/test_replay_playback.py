@@ -62,6 +62,14 @@ def test_play_at_the_end_starts_again_from_the_first_frame() -> None:
     assert playback.next_index == 0 and playback.due_in(300.0) == 0.0
 
 
+def test_a_trial_without_frames_has_nothing_to_seek_or_start_again() -> None:
+    playback = Playback([], 1.0)
+    playback.start(now=0.0)
+    playback.playing = False
+    assert not playback.control({"type": "replay_control", "seek": 1.0, "playing": True}, now=1.0)
+    assert playback.next_index == 0 and playback.shown_t() == 0.0
+
+
 @pytest.mark.parametrize("bad", [{"speed": 0}, {"speed": -1}, {"speed": float("inf")},
                                  {"speed": True}, {"seek": "1.0"}, {"seek": float("nan")},
                                  {"playing": "no"}])

@@ -248,7 +248,7 @@ def test_the_free_camera_leaves_the_eye_and_the_eye_comes_back_exactly(
     back = replay.state()
     assert back["shown_camera"] == eye["shown_camera"]
     assert np.array_equal(replay.page.screenshot()[BAR_ROWS], eye_picture)
-    assert replay.page.errors == []
+    assert replay.page.errors == [] and replay.page.warnings == []
 
 
 def test_a_participants_live_window_shows_no_replay_controls(trial: Trial) -> None:
