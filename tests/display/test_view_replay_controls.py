@@ -71,6 +71,13 @@ class Replay:
         state: dict[str, Any] = self.page.evaluate(STATE)
         return state
 
+    def sample(self) -> tuple[float, dict[str, Any]]:
+        """The wall clock [s, monotonic] and the page's state at about the same moment: the
+        middle of the round trip that read it."""
+        before = time.monotonic()
+        state = self.state()
+        return (before + time.monotonic()) / 2, state
+
     def wait_for(self, condition: str, timeout_ms: float = 30_000) -> dict[str, Any]:
         """The page's state once ``condition`` (JavaScript, of ``s``, the state) holds."""
         self.page.page.wait_for_function(f"(() => {{ const s = {STATE}; return {condition}; }})()",
@@ -192,15 +199,21 @@ def test_speed_two_runs_the_trial_twice_as_fast_as_the_wall_clock(
     replay = start_replay(speed=1.0)
     replay.page.page.select_option("#replay-speed", "2")
     replay.wait_for("s.replay.speed === 2")
-    replay.seek(0.5)
-    first = replay.wait_for("s.t >= 0.5 && s.t < 1.5")
-    wall_start = time.monotonic()
-    time.sleep(2.0)
-    then = replay.state()
-    rate = (then["t"] - first["t"]) / (time.monotonic() - wall_start)
-    # The page's drawn frame, sampled twice over 2 s of wall time: its frame rate and the
-    # state's round trips blur the measure by tens of milliseconds on a loaded machine.
+    replay.seek(0.3)
+    replay.wait_for("s.t >= 0.3 && s.t < 1.0")
+    # The page's drawn frame, sampled every 0.1 s or so for 1.5 s of wall time: the slope of its t
+    # against the wall clock. Its frame rate blurs each sample by tens of milliseconds on a
+    # loaded machine; the fit over them all much less.
+    samples = []
+    for _ in range(15):
+        samples.append(replay.sample())
+        time.sleep(0.1)
+    walls = np.array([wall for wall, _ in samples])
+    times = np.array([state["t"] for _, state in samples])
+    assert times[-1] < trial.recording.frames[-1]["t"]  # all of it before the trial's end
+    rate = float(np.polyfit(walls - walls[0], times, 1)[0])
     assert 1.6 <= rate <= 2.4, rate
+    then = samples[-1][1]
     assert then["replay"]["speed"] == 2 and replay.page.page.input_value("#replay-speed") == "2"
     assert replay.page.errors == []
 
