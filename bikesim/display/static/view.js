@@ -1046,7 +1046,7 @@ function placeSyncPatch() {
 
 const REPLAY_SPEEDS = [0.25, 0.5, 1, 2, 4]; // times real time; --speed adds its own
 const FREE_CAMERA_TARGET_M = 10; // the free camera starts at the eye, orbiting this far ahead
-const FREE_CAMERA_MAX_POLAR = Math.PI / 2 - 0.02; // [rad] from straight down: just above level
+const FREE_CAMERA_MAX_POLAR = Math.PI / 2 - 0.02; // [rad] from above: never below what it orbits
 const FREE_CAMERA_LAYER = 1; // what only the free camera draws: the rider, unseen from the eye
 const RIDER_MARKER_COLOUR = [255, 140, 0];
 
