@@ -203,6 +203,19 @@ class View:
         self.seq += 1
         return sent
 
+    def send_until_drawn(self, count: int, timeout: float = 30.0, **pose: Any
+                         ) -> tuple[dict[int, dict[str, Any]], list[dict[str, Any]]]:
+        """Send the pose every 30 ms until the page has reported ``count`` frames drawn, however
+        slowly it draws (or the timeout [s]): the frames sent by seq, and the reports."""
+        sent: dict[int, dict[str, Any]] = {}
+        drawn: list[dict[str, Any]] = []
+        deadline = time.monotonic() + timeout
+        while len(drawn) < count and time.monotonic() < deadline:
+            message = self.send(**pose)
+            sent[message["seq"]] = message
+            drawn += self.server.reports("drawn", 0.03, until=count - len(drawn))
+        return sent, drawn
+
     def show(self, **pose: Any) -> None:
         """Send the pose twice (so it is standing still: nothing to extrapolate) and wait until
         the page has drawn it."""

@@ -14,7 +14,6 @@ page's own composition of the eye pose and a head pose.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -157,13 +156,7 @@ def test_without_a_headset_each_drawn_frame_is_still_reported(
         start_view: Callable[[dict[str, Any]], View]) -> None:
     view = start_view(hmd_world())
     view.page.page.wait_for_function("window.bikesimView.state().xr === 'unavailable'")
-    sent = {}
-    drawn: list[dict[str, Any]] = []
-    deadline = time.monotonic() + 30  # a frame every 30 ms until five are drawn, however slowly
-    while len(drawn) < 5 and time.monotonic() < deadline:
-        message = view.send(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=8.0)])
-        sent[message["seq"]] = message
-        drawn += view.server.reports("drawn", 0.03, until=5 - len(drawn))
+    sent, drawn = view.send_until_drawn(5, eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=8.0)])
     assert len(drawn) >= 5
     for report in drawn:
         original = sent[report["seq"]]

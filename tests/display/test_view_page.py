@@ -160,12 +160,7 @@ def test_a_paused_view_keeps_its_picture_and_takes_frames_again_when_resumed(
 def test_the_page_reports_each_drawn_frame_on_the_servers_clock(
         start_view: Callable[[dict[str, Any]], View]) -> None:
     view = start_view(street_world())
-    sent = {}
-    for _ in range(20):
-        message = view.send(eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=8.0)])
-        sent[message["seq"]] = message
-        time.sleep(0.03)
-    drawn = view.server.reports("drawn", 5.0, until=5)
+    sent, drawn = view.send_until_drawn(5, eye=EYE, vehicles=[vehicle("c1", "car", 0.0, -1.75, speed=8.0)])
     assert len(drawn) >= 5
     for report in drawn:
         original = sent[report["seq"]]
