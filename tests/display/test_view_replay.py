@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import re
-import subprocess
-import sys
 from pathlib import Path
 
 import orjson
 
 from bikesim.record.mcap import read_trial
-from tests.conftest import ROOT, run_cli
-from tests.display.live_run import Subscriber, live_run, one_trial_experiment
+from tests.conftest import run_cli
+from tests.display.live_run import Subscriber, live_run, one_trial_experiment, replaying
 
 
 def test_a_replay_serves_the_frames_the_live_run_sent_tick_for_tick(tmp_path: Path) -> None:
@@ -23,21 +19,10 @@ def test_a_replay_serves_the_frames_the_live_run_sent_tick_for_tick(tmp_path: Pa
         assert run.wait() == 0, "".join(run.stderr)
     trial = tmp_path / "runs" / "viewed" / "P01" / "trial-001.mcap"
     assert live.kinds()[:2] == ["hello", "world"] and live.kinds()[-1] == "end"
-    process = subprocess.Popen([sys.executable, "-m", "bikesim", "view", str(trial), "--port",
-                                "127.0.0.1:0", "--speed", "2"], cwd=ROOT, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               env=dict(os.environ, COLUMNS="200"))
-    try:
-        assert process.stdout is not None
-        first = process.stdout.readline()
-        match = re.search(r"at (http://\S+/view)", first)
-        assert match is not None, first
-        replayed = Subscriber(match.group(1))
+    with replaying(trial, "--speed", "2") as (process, url):
+        replayed = Subscriber(url)
         replayed.wait()
         out, err = process.communicate(timeout=60)
-    finally:
-        if process.poll() is None:
-            process.kill()
     assert process.returncode == 0, err
     logged = {m["tick"]: orjson.dumps(m) for _, m in
               read_trial(trial, ["/display/frame"]).messages["/display/frame"]}
