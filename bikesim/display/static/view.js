@@ -1053,8 +1053,9 @@ function placeSyncPatch() {
 // adds the head's own turning and moving on top: the frames' eye is a point in the world, and
 // `local-floor` would put the eye at the participant's own standing height above the road.
 // The lean is not added: the headset shows the head's own roll (a leaning rig leans the head
-// with it), and a picture rolled on top would roll with no motion the head feels. The rig is a parent of the camera, so three.js places both eyes'
-// views in the world within the same animation frame. Where no headset is offered, the page
+// with it), and a picture rolled on top would roll with no motion the head feels. The rig is
+// a parent of the camera, so three.js places both eyes' views in the world within the same
+// animation frame. Where no headset is offered, the page
 // says why in one line and draws the single-screen view.
 
 const headset = {
