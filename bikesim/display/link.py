@@ -7,13 +7,21 @@ use or a bad host is refused as bad input; the process inherits the listening so
 non-blocking socket: when the server lags or has died, a datagram is dropped by the kernel or
 refused, and counted, never queued. The world and end messages, once per trial and outside
 the ticks, go down its standard input, one JSON line each. What the renderers report back
-(``drawn``, and the server's own counts) comes back as datagrams on the same socket.
+(``drawn``, and the server's own counts) comes back as datagrams on the same socket, and so
+do the operator's commands from the console (``operator``), which :meth:`ViewServer.feedback`
+also hands to :attr:`ViewServer.operator_sink` whoever reads them.
+
+Bound to an address other than loopback, the server asks every request for a session token,
+drawn here and shown once, in the URLs (:attr:`ViewServer.url`, :attr:`ViewServer.console_url`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ipaddress
+import os
 import re
+import secrets
 import select
 import socket
 import subprocess
@@ -25,7 +33,14 @@ from typing import IO, Final, Self
 
 import orjson
 
-from bikesim.display.protocol import MAX_DATAGRAM, Message, decode, encode
+from bikesim.display.protocol import (
+    MAX_DATAGRAM,
+    STATUS_PREFIX,
+    TOKEN_ENV,
+    Message,
+    decode,
+    encode,
+)
 from bikesim.errors import BikesimError, InputError
 
 DEFAULT_HOST: Final = "127.0.0.1"
@@ -47,6 +62,16 @@ def parse_view_address(address: str, option: str = "--view") -> tuple[str, int]:
                          "port)", field=option, value=address, has_value=True)
     host = match.group(1)
     return (DEFAULT_HOST if host is None else host.strip("[]")), int(match.group(2))
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (as ``[HOST:]PORT`` gives it) is this machine's loopback only."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a name: it may resolve to anything
 
 
 def listening_socket(address: str, option: str) -> socket.socket:
@@ -72,25 +97,37 @@ def listening_socket(address: str, option: str) -> socket.socket:
 
 class ViewServer:
     """The view server process for one session, serving ``[HOST:]PORT`` (``option`` names
-    the command-line option it came from, for errors). Open it with ``with``."""
+    the command-line option it came from, for errors). Open it with ``with``.
 
-    def __init__(self, address: str, option: str = "--view") -> None:
-        self.address, self.option = address, option
-        parse_view_address(address, option)
+    ``token``: the session's, which every request must carry; drawn afresh when the host is
+    not loopback, None (no token asked for) when it is. ``renderers``: False for a server
+    of the operator's console alone, whose trials never wait for a renderer's world."""
+
+    def __init__(self, address: str, option: str = "--view", *, renderers: bool = True) -> None:
+        self.address, self.option, self.renderers = address, option, renderers
+        host, _ = parse_view_address(address, option)
+        self.token = None if is_loopback(host) else secrets.token_urlsafe(18)
         self.process: subprocess.Popen[bytes] | None = None
         self._frames: socket.socket | None = None
-        self.url = ""
+        self.url = self.console_url = ""
+        self.operator_sink: Callable[[Message], object] | None = None
+        """Called with each ``operator`` message :meth:`feedback` reads, whoever reads it."""
 
     def __enter__(self) -> Self:
         listener = listening_socket(self.address, self.option)
         frames = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         frames.bind(("127.0.0.1", 0))
         frames.setblocking(False)
+        env = dict(os.environ)
+        env.pop(TOKEN_ENV, None)
+        if self.token is not None:  # not on its command line, which anyone can read
+            env[TOKEN_ENV] = self.token
         try:
             self.process = subprocess.Popen(
                 [sys.executable, "-m", "bikesim.display.server", "--http-fd", str(listener.fileno()),
                  "--report-to", str(frames.getsockname()[1])],
-                stdin=subprocess.PIPE, stdout=subprocess.PIPE, pass_fds=(listener.fileno(),))
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, pass_fds=(listener.fileno(),),
+                env=env)
             host, port = listener.getsockname()[:2]
         finally:
             listener.close()  # the server holds its own copy
@@ -103,7 +140,9 @@ class ViewServer:
             raise
         self._frames = frames
         shown = f"[{host}]" if ":" in host else host
-        self.url = f"http://{shown}:{port}/view"
+        query = "" if self.token is None else f"?token={self.token}"
+        self.url = f"http://{shown}:{port}/view{query}"
+        self.console_url = f"http://{shown}:{port}/console{query}"
         return self
 
     def _ready_line(self) -> Message:
@@ -158,8 +197,16 @@ class ViewServer:
             return False
         return True
 
+    def send_status(self, message: Message) -> bool:
+        """Hand the consoles a ``status`` message (:func:`~bikesim.display.protocol.status_message`)
+        as a frame goes, never waiting; False when it was not taken."""
+        data = encode(message)
+        if not data.startswith(STATUS_PREFIX):
+            raise ValueError("a status message starts with its type (status_message makes one)")
+        return self.send_frame(data)
+
     def send_control(self, message: Message) -> bool:
-        """Send a world or end message; False when the server is gone."""
+        """Send a world, end or session message; False when the server is gone."""
         process = self.process
         if process is None or process.stdin is None or process.poll() is not None:
             return False
@@ -189,6 +236,8 @@ class ViewServer:
         """Wait until a renderer reports the world of ``trial`` built and ready to draw; return
         how long it took it [ms], or None when no renderer is there to wait for (or none was
         ready within ``timeout_s``)."""
+        if not self.renderers:
+            return None
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             for message in self.feedback():
@@ -204,7 +253,8 @@ class ViewServer:
         return None
 
     def feedback(self) -> Iterator[Message]:
-        """What the renderers and the server reported since the last call (non-blocking)."""
+        """What the renderers, the consoles and the server reported since the last call
+        (non-blocking). Each ``operator`` message also goes to :attr:`operator_sink`."""
         frames = self._frames
         if frames is None:
             return
@@ -214,6 +264,17 @@ class ViewServer:
             except (BlockingIOError, ConnectionRefusedError, OSError):
                 return
             try:
-                yield decode(data)
+                message = decode(data)
             except (ValueError, orjson.JSONDecodeError):
                 continue  # not ours: the loop never stops for a bad datagram
+            if message["type"] == "operator" and self.operator_sink is not None:
+                self.operator_sink(message)
+            yield message
+
+    def poll(self) -> list[Message]:
+        """Read everything reported so far (between trials, when no stream reads it), so that
+        the operator's commands reach :attr:`operator_sink`; returns what was read."""
+        read: list[Message] = []
+        while batch := list(self.feedback()):
+            read += batch
+        return read

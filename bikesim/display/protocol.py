@@ -40,3 +40,25 @@ def replay_message(*, t: float, duration: float, playing: bool, speed: float) ->
     real time when ``playing``."""
     return {"type": "replay", "version": VERSION, "t": t, "duration": duration,
             "playing": playing, "speed": speed}
+
+
+OPERATOR_COMMANDS: Final = ("go", "pause_after_trial", "resume", "abort_trial", "end_session",
+                            "note")
+"""What the operator's console can ask the session for (docs/scene-protocol.md, "Console")."""
+
+MAX_NOTE_CHARS: Final = 2000
+"""The longest operator's note the console server forwards [characters]."""
+
+TOKEN_ENV: Final = "BIKESIM_VIEW_TOKEN"
+"""The environment variable that hands the view server its session token (never its command
+line, which any user of the machine can read)."""
+
+STATUS_PREFIX: Final = b'{"type":"status"'
+"""How a ``status`` datagram from the loop starts: the view server tells it from a frame by
+these bytes alone, without decoding every frame."""
+
+
+def status_message(**fields: Any) -> Message:
+    """A ``status`` message for the consoles; ``type`` comes first, so that its encoding
+    starts with :data:`STATUS_PREFIX`."""
+    return {"type": "status", "version": VERSION, **fields}

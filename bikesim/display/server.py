@@ -3,7 +3,12 @@
 ``python -m bikesim.display.server --http-fd FD`` serves, on the listening TCP socket FD that
 its parent bound and passed down (so a port in use is refused before anything starts), the
 built-in view at ``/view``, its files under ``/static/``, and the scene protocol's WebSocket at
-``/scene`` (docs/scene-protocol.md). ``--http HOST:PORT`` binds the socket itself instead.
+``/scene`` (docs/scene-protocol.md); and the operator's console at ``/console``, with its
+WebSocket at ``/operator``. ``--http HOST:PORT`` binds the socket itself instead.
+
+With a session token (``$BIKESIM_VIEW_TOKEN``, set by the loop when the server is bound to an
+address other than loopback), every request, page, file or WebSocket, must carry it: as
+``?token=`` in its URL or in the cookie a page loaded with it sets. Any other is refused, 401.
 
 What it is fed, and what it tells the loop:
 
@@ -15,11 +20,17 @@ What it is fed, and what it tells the loop:
   never queued, and the datagram handler never waits for anyone.
 - Each stdin line is a ``world``, ``replay`` or ``end`` message for every renderer; the latest
   world, and in a replay its latest playback state, go to renderers that join during a trial.
+  A ``session`` line (the participant's plan and progress) goes to the consoles only, and a
+  UDP datagram starting ``{"type":"status"`` (the loop's timing and the link's health) too;
+  the consoles also get every world, frame and end.
   End of stdin ends the session: the server closes its renderers and exits 0.
 - To the address the last frame came from it sends, by UDP, each renderer's ``drawn``,
   ``world_ready`` and ``replay_control`` message (with the renderer's ``screen`` added), and once
   a second, and at the end, a ``server``
-  message with its counts.
+  message with its counts. The console that drives the session (the first to connect; the
+  next in line when it leaves) sends operator commands; each goes to the loop the same way, as
+  ``{"type": "operator", "command", "text"?, "mono_ns", "time"}``. The other consoles watch:
+  their commands are refused and never reach the loop.
 
 Logs go to stderr, and only for real problems.
 """
@@ -29,16 +40,19 @@ from __future__ import annotations
 import argparse
 import asyncio
 import collections
+import datetime
 import email.utils
+import hmac
 import http
 import importlib.resources
+import os
 import re
 import signal
 import socket
 import sys
 import time
 import urllib.parse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib.resources.abc import Traversable
 from typing import Any
@@ -50,11 +64,21 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 from websockets.typing import Subprotocol
 
-from bikesim.display.protocol import PROTOCOL, VERSION
+from bikesim.display.protocol import (
+    MAX_NOTE_CHARS,
+    OPERATOR_COMMANDS,
+    PROTOCOL,
+    STATUS_PREFIX,
+    TOKEN_ENV,
+    VERSION,
+)
 
 SUBPROTOCOL = Subprotocol(f"{PROTOCOL}.v{VERSION}")
 SCENE_PATH = "/scene"
 VIEW_PATH = "/view"
+CONSOLE_PATH = "/console"
+OPERATOR_PATH = "/operator"
+TOKEN_COOKIE = "bikesim_token"
 STATIC_PREFIX = "/static/"
 
 # Close codes for a refused renderer (docs/scene-protocol.md, "Connecting").
@@ -123,19 +147,61 @@ def _response(status: http.HTTPStatus, body: bytes, ctype: str,
     return Response(status.value, status.phrase, headers, body)
 
 
+def request_token(request: Request) -> str | None:
+    """The session token a request carries: its URL's ``token`` or the page's cookie."""
+    query = urllib.parse.parse_qs(urllib.parse.urlsplit(request.path).query)
+    if query.get("token"):
+        return query["token"][0]
+    for header in request.headers.get_all("Cookie"):
+        for part in header.split(";"):
+            name, _, value = part.strip().partition("=")
+            if name == TOKEN_COOKIE:
+                return value
+    return None
+
+
+def access_checker(token: str | None
+                   ) -> Callable[[ServerConnection, Request], Response | None]:
+    """:func:`process_request`, refusing (401) every request without ``token`` when one is
+    set; a page asked for with the token sets it as a cookie, for its files and sockets."""
+    if token is None:
+        return process_request
+
+    def checked(connection: ServerConnection, request: Request) -> Response | None:
+        carried = request_token(request)
+        if carried is None or not hmac.compare_digest(carried.encode(), token.encode()):
+            return connection.respond(http.HTTPStatus.UNAUTHORIZED,
+                                      "This session's token is required: open the URL bikesim "
+                                      "printed at the start, with its ?token=.\n")
+        response = process_request(connection, request)
+        if response is not None and response.status_code == http.HTTPStatus.OK:
+            response.headers["Set-Cookie"] = (f"{TOKEN_COOKIE}={token}; Path=/; HttpOnly; "
+                                              "SameSite=Strict")
+        return response
+
+    return checked
+
+
+def _page(name: str) -> Response:
+    page = static_root() / name
+    return _response(http.HTTPStatus.OK, page.read_bytes(), CONTENT_TYPES[".html"],
+                     [("Cache-Control", "no-store")])
+
+
 def process_request(connection: ServerConnection, request: Request) -> Response | None:
-    """Answer plain HTTP requests; let only ``/scene`` go on to the WebSocket handshake."""
+    """Answer plain HTTP requests; let only ``/scene`` and ``/operator`` go on to the
+    WebSocket handshake."""
     url = urllib.parse.urlsplit(request.path)
     path = urllib.parse.unquote(url.path)
-    if path == SCENE_PATH:
+    if path in (SCENE_PATH, OPERATOR_PATH):
         return None
     if path == "/":
         location = VIEW_PATH + (f"?{url.query}" if url.query else "")
         return _response(http.HTTPStatus.FOUND, b"", DEFAULT_CONTENT_TYPE, [("Location", location)])
     if path == VIEW_PATH:
-        page = static_root() / "view.html"
-        return _response(http.HTTPStatus.OK, page.read_bytes(), CONTENT_TYPES[".html"],
-                         [("Cache-Control", "no-store")])
+        return _page("view.html")
+    if path == CONSOLE_PATH:
+        return _page("console.html")
     if path.startswith(STATIC_PREFIX):
         found = static_file(path[len(STATIC_PREFIX):])
         if found is not None:
@@ -206,11 +272,15 @@ class Renderer:
 
 
 class ViewServer:
-    """The relay between the loop (stdin, UDP) and the renderers (WebSocket)."""
+    """The relay between the loop (stdin, UDP) and the renderers and consoles (WebSocket)."""
 
     def __init__(self) -> None:
         self.counts = Counts()
         self.renderers: set[Renderer] = set()
+        # The consoles in the order they connected: the first drives, the others watch.
+        self.consoles: list[Renderer] = []
+        self.session: str | None = None  # the latest session message, for a console joining
+        self.status: str | None = None  # the loop's latest status
         self.world: str | None = None
         self.replay: str | None = None  # a replay's latest playback state
         self.frame_source: tuple[str, int] | None = None
@@ -219,15 +289,20 @@ class ViewServer:
     # -- from the loop ------------------------------------------------------------------------
 
     def frame_arrived(self, data: bytes, source: tuple[str, int]) -> None:
-        self.counts.frames_received += 1
         self.frame_source = source
         try:
-            frame = data.decode("utf-8")
+            text = data.decode("utf-8")
         except UnicodeDecodeError:
-            log(f"a frame datagram from {source[0]}:{source[1]} is not UTF-8; dropped")
+            log(f"a datagram from {source[0]}:{source[1]} is not UTF-8; dropped")
             return
-        for renderer in self.renderers:
-            renderer.offer_frame(frame)
+        if data.startswith(STATUS_PREFIX):
+            self.status = text
+            for console in self.consoles:
+                console.send_in_order(text, after_pending_frame=False)
+            return
+        self.counts.frames_received += 1
+        for renderer in (*self.renderers, *self.consoles):
+            renderer.offer_frame(text)
 
     def loop_message(self, line: bytes) -> None:
         """One stdin line: a world or a replay's playback state (kept for late joiners) or an
@@ -239,10 +314,16 @@ class ViewServer:
             return
         text = line.decode("utf-8").strip()
         kind = message.get("type")
-        if kind not in ("world", "replay", "end"):
-            log(f"stdin: a {kind!r} message, ignored; only world, replay and end come this way")
+        if kind == "session":
+            self.session = text
+            for console in self.consoles:
+                console.send_in_order(text, after_pending_frame=False)
             return
-        for renderer in self.renderers:
+        if kind not in ("world", "replay", "end"):
+            log(f"stdin: a {kind!r} message, ignored; only world, replay, end and session come "
+                "this way")
+            return
+        for renderer in (*self.renderers, *self.consoles):
             renderer.send_in_order(text, after_pending_frame=True)
         if kind == "replay":
             self.replay = text
@@ -260,11 +341,15 @@ class ViewServer:
                      "frames_received": self.counts.frames_received,
                      "frames_relayed": self.counts.frames_relayed,
                      "frames_skipped": self.counts.frames_skipped,
-                     "renderers": len(self.renderers)})
+                     "renderers": len(self.renderers), "consoles": len(self.consoles)})
 
     # -- from the renderers -------------------------------------------------------------------
 
     async def handle(self, connection: ServerConnection) -> None:
+        if connection.request is not None and \
+                urllib.parse.urlsplit(connection.request.path).path == OPERATOR_PATH:
+            await self._console(connection)
+            return
         renderer = await self._subscribe(connection)
         if renderer is None:
             return
@@ -324,6 +409,75 @@ class ViewServer:
             log(f"renderer {renderer.screen!r}: unexpected message ignored: {str(message)[:80]!r}")
 
 
+    # -- from the consoles ---------------------------------------------------------------------
+
+    async def _console(self, connection: ServerConnection) -> None:
+        """One operator's console: told its role, then the session, the latest status and
+        world, and from then on what the renderers get and every session and status."""
+        console = Renderer(connection, "console", Counts())
+        _limit_send_buffer(connection)
+        # No await until it is listed: nothing the loop sends in between is missed.
+        role = "watcher" if self.consoles else "driver"
+        console.send_in_order(_role_message(role), after_pending_frame=False)
+        for joined in (self.session, self.status, self.world):
+            if joined is not None:
+                console.send_in_order(joined, after_pending_frame=False)
+        self.consoles.append(console)
+        sender = asyncio.create_task(console.run_sender())
+        try:
+            async for message in connection:
+                self._console_message(console, message)
+        except ConnectionClosed:
+            pass
+        finally:
+            was_driving = self.consoles and self.consoles[0] is console
+            self.consoles.remove(console)
+            sender.cancel()
+            if was_driving and self.consoles:  # the next in line drives now
+                self.consoles[0].send_in_order(_role_message("driver"),
+                                               after_pending_frame=False)
+
+    def _console_message(self, console: Renderer, message: str | bytes) -> None:
+        """An operator's command from ``console``: to the loop when it drives the session and
+        the command is one of :data:`OPERATOR_COMMANDS`; refused (and answered) otherwise."""
+        request = _json_object(message)
+        if request is None or request.get("type") != "operator":
+            log(f"console: unexpected message ignored: {str(message)[:80]!r}")
+            return
+        command, text = request.get("command"), request.get("text")
+        refusal = None
+        if self.consoles[0] is not console:
+            refusal = ("watcher", "another console drives this session; this one watches")
+        elif command not in OPERATOR_COMMANDS:
+            refusal = ("command", f"unknown command {command!r}; the console sends one of "
+                                  f"{', '.join(OPERATOR_COMMANDS)}")
+        elif command == "note" and (not isinstance(text, str) or not text.strip()
+                                    or len(text) > MAX_NOTE_CHARS):
+            refusal = ("note", f"a note is text of 1 to {MAX_NOTE_CHARS} characters")
+        if refusal is not None:
+            console.send_in_order(orjson.dumps({"type": "error", "code": refusal[0],
+                                                "message": refusal[1]}).decode(),
+                                  after_pending_frame=False)
+            return
+        forwarded: dict[str, Any] = {"type": "operator", "command": command,
+                                     "mono_ns": time.monotonic_ns(),
+                                     "time": _utc_now()}
+        if command == "note":
+            forwarded["text"] = text
+        self.report(forwarded)
+        console.send_in_order(orjson.dumps({**forwarded, "type": "operator_sent"}).decode(),
+                              after_pending_frame=False)
+
+
+def _role_message(role: str) -> str:
+    return orjson.dumps({"type": "console", "version": VERSION, "role": role}).decode()
+
+
+def _utc_now() -> str:
+    """The wall clock now, ISO 8601 in UTC to the millisecond (what a note's time is)."""
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="milliseconds")
+
+
 def _json_object(message: str | bytes) -> dict[str, Any] | None:
     try:
         value = orjson.loads(message)
@@ -373,7 +527,19 @@ async def _report_periodically(server: ViewServer) -> None:
         server.report_counts()
 
 
-async def run(http_socket: socket.socket, report_to: int | None = None) -> None:
+async def _flush(view: ViewServer) -> None:
+    """Let every renderer and console be sent what is due to it (the last trial's end, the
+    session's last progress) before they are closed, waiting no longer than
+    :data:`CLOSE_TIMEOUT_S` for a slow one."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + CLOSE_TIMEOUT_S
+    while loop.time() < deadline and any(
+            peer.ordered or peer.slot is not None for peer in (*view.renderers, *view.consoles)):
+        await asyncio.sleep(0.01)
+
+
+async def run(http_socket: socket.socket, report_to: int | None = None,
+              token: str | None = None) -> None:
     view = ViewServer()
     if report_to is not None:  # the loop's socket, known before its first frame
         view.frame_source = ("127.0.0.1", report_to)
@@ -382,7 +548,7 @@ async def run(http_socket: socket.socket, report_to: int | None = None) -> None:
                                                  local_addr=("127.0.0.1", 0))
     view.udp = udp
     websocket_server: Server = await serve(
-        view.handle, sock=http_socket, process_request=process_request,
+        view.handle, sock=http_socket, process_request=access_checker(token),
         select_subprotocol=select_subprotocol, close_timeout=CLOSE_TIMEOUT_S,
         # No permessage-deflate: on loopback or a lab network bandwidth is plenty, and
         # compressing every frame for every renderer would cost the CPU the loop runs on.
@@ -398,6 +564,7 @@ async def run(http_socket: socket.socket, report_to: int | None = None) -> None:
     finally:
         reporter.cancel()
         view.report_counts()
+        await _flush(view)
         websocket_server.close()
         try:
             await asyncio.wait_for(websocket_server.wait_closed(), timeout=2 * CLOSE_TIMEOUT_S)
@@ -432,7 +599,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         http_socket = socket.socket(fileno=args.http_fd)
     else:
         http_socket = socket.create_server(args.http)
-    asyncio.run(run(http_socket, args.report_to))
+    asyncio.run(run(http_socket, args.report_to, os.environ.get(TOKEN_ENV) or None))
     return 0
 
 
