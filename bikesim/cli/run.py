@@ -52,6 +52,10 @@ def run(
         "trials start once a browser shows it. Needs --realtime or --pace."))] = None,
     live: Annotated[str | None, typer.Option(help=(
         "Publish each trial's channels for Foxglove as it runs, at ws://[HOST:]PORT."))] = None,
+    console: Annotated[str | None, typer.Option(help=(
+        "Serve the operator's console at [HOST:]PORT/console without a participant's view "
+        "(with --view it is at --view's address). Bound to other than loopback, it asks for "
+        "the session's token, printed in its URL. Needs --realtime or --pace."))] = None,
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial.
 
@@ -59,7 +63,7 @@ def run(
     from bikesim.session.runner import SessionRequest, run_session
 
     request = SessionRequest(file, participant, out, pace, new_session, realtime, rig,
-                             rehearsal_watchdog_ms, view, live)
+                             rehearsal_watchdog_ms, view, live, console=console)
     guarded(lambda: run_session(request, TerminalReport()))
 
 

@@ -43,7 +43,8 @@ class SessionRequest:
     of the experiment's ``rig.link.watchdog``; ``view``: ``[HOST:]PORT`` where the
     participant's view is served (:mod:`bikesim.display`), needs ``realtime`` or ``pace``;
     ``live``: ``[HOST:]PORT`` where each trial's channels are published for Foxglove as it
-    runs."""
+    runs; ``console``: ``[HOST:]PORT`` where the operator's console is served without a
+    participant's view (with ``view``, the console is at its address's ``/console``)."""
 
     experiment: Path
     participant: str | None = None
@@ -55,6 +56,7 @@ class SessionRequest:
     rehearsal_watchdog_ms: float | None = None
     view: str | None = None
     live: str | None = None
+    console: str | None = None
 
     def check(self) -> None:
         """Refuse options that do not go together, before the experiment is read."""
@@ -80,6 +82,17 @@ class SessionRequest:
             from bikesim.display.link import parse_view_address
 
             parse_view_address(self.live, "--live")
+        if self.console is not None:
+            from bikesim.display.link import parse_view_address
+
+            parse_view_address(self.console, "--console")
+            if self.view is not None:
+                raise InputError("the view's server serves the console too, at /console; give "
+                                 "--console only without --view", field="--console",
+                                 value=self.console, has_value=True)
+            if self.pace is None and not self.realtime:
+                raise InputError("a console is watched in time: add --realtime, or --pace 1",
+                                 field="--console", value=self.console, has_value=True)
         if self.pace is not None and self.realtime:
             raise InputError("goes with --realtime, which paces every tick at real time; give one",
                              field="--pace", value=self.pace, has_value=True)
@@ -166,12 +179,17 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             connection = links.enter_context(rig)
             report.notice(answered)
         view = None
-        if request.view is not None:
+        served, option = ((request.view, "--view") if request.view is not None
+                          else (request.console, "--console"))
+        if served is not None:
             from bikesim.display.link import ViewServer
 
             # Bound before anything is written: a port in use is bad input.
-            view = links.enter_context(ViewServer(request.view))
-            report.notice(f"participant's view at {view.url}")
+            view = links.enter_context(ViewServer(served, option,
+                                                  renderers=request.view is not None))
+            if request.view is not None:
+                report.notice(f"participant's view at {view.url}")
+            report.notice(f"operator's console at {view.console_url}")
         live = None if request.live is None else _live_address(request.live)
         if live is not None:
             report.notice(f"live channels for Foxglove at ws://{live[0]}:{live[1]} while a trial runs")
@@ -185,18 +203,46 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
                 return
             session = start_session(session_plan, study)
             report.session_started(experiment.name, who, session_plan.number)
-            if view is not None:
+            progress = _Progress(experiment.name, who, session_plan.number, plans,
+                                 {plan.index for plan in plans} - set(session_plan.to_run), view)
+            progress.tell(None)
+            if view is not None and request.view is not None:
                 # No trial before the participant can see it.
                 view.wait_for_renderer(lambda: report.notice(
                     f"waiting for the participant's view: open {view.url} (Ctrl-C to stop)"))
             ridden = loaded.for_participant(who)  # the participant's own bicycle and mass
             if request.realtime:
                 warm_up(ridden, plans[0], who)
-            runs = _Trials(request, ridden, who, plans, connection, view, live, report)
+            runs = _Trials(request, ridden, who, plans, connection, view, live, report, progress)
             for plan in plans:
                 if plan.index in session_plan.to_run:
                     runs.run(plan, session_plan.folder, session)
+            progress.tell(None)
             report.session_finished(session_plan.folder)
+
+
+class _Progress:
+    """The plan's progress, as the operator's console shows it (nothing without a view)."""
+
+    def __init__(self, experiment: str, participant: str, session_number: int,
+                 plans: Sequence[TrialPlan], done: set[int], view: ViewServer | None) -> None:
+        self.experiment, self.participant, self.session_number = experiment, participant, \
+            session_number
+        self.plans, self.done, self.view = plans, done, view
+        self.outcomes: dict[int, str] = {}
+
+    def tell(self, current: int | None, ended: tuple[int, str] | None = None) -> None:
+        """Send the consoles the plan with trial ``current`` running (None: none), after
+        ``ended`` (a trial's index and outcome) when one just ended."""
+        if ended is not None:
+            self.outcomes[ended[0]] = ended[1]
+        if self.view is None:
+            return
+        from bikesim.session.console import session_message
+
+        self.view.send_control(session_message(self.experiment, self.participant,
+                                               self.session_number, self.plans, self.done,
+                                               self.outcomes, current))
 
 
 def _live_address(address: str) -> tuple[str, int]:
@@ -241,10 +287,10 @@ class _Trials:
     def __init__(self, request: SessionRequest, ridden: LoadedExperiment, participant: str,
                  plans: Sequence[TrialPlan], connection: RigConnection | None,
                  view: ViewServer | None, live: tuple[str, int] | None,
-                 report: SessionReport) -> None:
+                 report: SessionReport, progress: _Progress) -> None:
         self.request, self.ridden, self.participant = request, ridden, participant
         self.plans, self.connection, self.view, self.report = plans, connection, view, report
-        self.live = live
+        self.live, self.progress = live, progress
 
     def run(self, plan: TrialPlan, folder: Path, session: SessionLog) -> None:
         """Run ``plan`` into its file in ``folder``; raise when it was aborted."""
@@ -264,15 +310,22 @@ class _Trials:
             self.participant, plan, len(self.plans), self.ridden, pacer,
             None if connection is None else connection.link.stats))
         if self.view is not None:
+            from bikesim.session.console import ConsoleStatus
+            from bikesim.session.trial import planned_vehicles
             from bikesim.session.view import scene_stream
 
-            observers = (*observers, scene_stream(self.ridden, plan, self.participant, self.view))
+            stream = scene_stream(self.ridden, plan, self.participant, self.view)
+            observers = (*observers, stream, ConsoleStatus(
+                self.view, plan, planned_vehicles(self.ridden, plan), pacer,
+                None if connection is None else connection.link.stats, stream))
+        self.progress.tell(plan.index)
         result = run_trial(self.ridden, plan, self.participant, path, pace=self.request.pace,
                            pacer=pacer, controls=None if connection is None else connection.rider,
                            observers=observers, live=self.live)
         # Told before the log is appended to, so that a log that cannot be written still
         # leaves the operator the trial's timing.
         self.report.trial_finished(plan.index, result.summary)
+        self.progress.tell(None, (plan.index, result.summary["outcome"]))
         session.append("trial_end", trial=plan.index, file=path.name,
                        outcome=result.summary["outcome"], reason=result.summary["reason"])
         if result.error is not None:
