@@ -240,6 +240,12 @@ def test_bound_beyond_loopback_every_request_needs_the_token(
         click(page, "go")
         assert [m["command"] for m in operator_messages(view, 1)] == ["go"]
         assert page.errors == []
+        # The participant's view too: its page, its three.js modules and its /scene socket.
+        view.send_control(street_world())
+        participant = open_page(local_url(view, "view"))
+        participant.page.wait_for_function(
+            "window.bikesimView && window.bikesimView.state().world_received")
+        assert participant.errors == []
         # Without it, the browser is refused too.
         refused = open_page(local_url(view).split("?")[0], CONSOLE_VIEWPORT)
         assert "token is required" in refused.page.content()
@@ -325,7 +331,7 @@ def test_the_session_and_status_messages_are_shown(open_page: Callable[..., Brow
                     "state": "done", "outcome": "cleared"},
                    {"trial": 2, "block": "main", "block_kind": "test", "block_trial": 1,
                     "repetition": 2, "factors": {"gap": "short"},
-                    "lanes": {"near": {"lag": 2.0, "gaps": [3.0]}},
+                    "lanes": {"near": {"lag": 2.0, "gaps": [4.0, 3.5], "speed": 11.2}},
                     "state": "running", "outcome": None}]}
     with console_server() as view:
         page = open_console(open_page, view.console_url, "driver")
@@ -345,6 +351,7 @@ def test_the_session_and_status_messages_are_shown(open_page: Callable[..., Brow
         assert "P07 · street" in body
         assert "1 of 2 trials done" in body
         assert "gap=short" in body and "cleared" in body
+        assert "near: lag 2.0 s, gaps 4.0 3.5 s, 11.2 m/s" in body
         assert "near: 2.0 s open, 0.5 s left" in body
         assert "near: 3.0 s in 1.5 s" in body
         assert "1500 ticks, 3 overruns, late 42 µs" in body

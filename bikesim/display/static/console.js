@@ -68,7 +68,7 @@ function received(message) {
   switch (message.type) {
     case "console": state.role = message.role; showControls(); break;
     case "session": state.session = message; showPlan(); break;
-    case "status": state.status = message; showStatus(); break;
+    case "status": state.status = message; showStatus(); requestDraw(); break;
     case "world": state.world = message; state.frame = null; state.outcome = null; requestDraw(); break;
     case "frame": state.frame = message; state.frames += 1; requestDraw(); break;
     case "end": state.outcome = message.outcome; requestDraw(); break;
@@ -141,7 +141,7 @@ function cell(row, text) {
 
 function laneText(lanes) {
   return Object.entries(lanes || {}).map(([lane, design]) =>
-    `${lane}: lag ${fixed(design.lag)} s, gaps ${(design.gaps || []).map(fixed).join(" ")} s`
+    `${lane}: lag ${fixed(design.lag)} s, gaps ${(design.gaps || []).map((gap) => fixed(gap)).join(" ")} s`
       + (design.speed != null ? `, ${fixed(design.speed)} m/s` : "")).join("; ");
 }
 
@@ -332,8 +332,29 @@ function draw() {
     box(x - rider.length / 2 * Math.cos(heading), y - rider.length / 2 * Math.sin(heading),
       heading, rider.length, rider.width, COLOURS.rider, view);
   }
+  drawGaps(world, width);
   const phase = state.outcome || (frame ? frame.phase : "waiting");
   label(`trial ${world.trial.index} · ${phase}` + (frame ? ` · t ${fixed(frame.t)} s` : ""));
+}
+
+// Each crossed lane's designed gap open now or coming next, in the canvas's top-right corner,
+// in the order the rider crosses the lanes.
+function drawGaps(world, width) {
+  const status = state.status;
+  if (!status || status.trial !== world.trial.index) return;
+  context.font = "13px system-ui, sans-serif";
+  context.textBaseline = "middle";
+  (world.conflict_points || []).forEach((conflict, row) => {
+    const gap = status.gaps.find((g) => g.lane === conflict.lane);
+    const text = !gap ? `${conflict.lane}: no gap left`
+      : gap.opens <= status.t ? `${conflict.lane}: ${fixed(gap.length)} s gap open, ${fixed(gap.opens + gap.length - status.t)} s left`
+        : `${conflict.lane}: next gap ${fixed(gap.length)} s in ${fixed(gap.opens - status.t)} s`;
+    const textWidth = context.measureText(text).width;
+    context.fillStyle = "rgba(0, 0, 0, 0.55)";
+    context.fillRect(width - textWidth - 12, 20 * row, textWidth + 12, 20);
+    context.fillStyle = COLOURS.conflict;
+    context.fillText(text, width - textWidth - 6, 20 * row + 10);
+  });
 }
 
 function label(text) {
@@ -349,8 +370,9 @@ function label(text) {
 window.bikesimConsole = {
   state: () => ({
     connected: state.connected, role: state.role, session: state.session, status: state.status,
-    world_received: state.world !== null, frames: state.frames,
-    frame_seq: state.frame ? state.frame.seq : null,
+    world_received: state.world !== null, trial: state.world ? state.world.trial.index : null,
+    frames: state.frames,
+    frame_seq: state.frame ? state.frame.seq : null, t: state.frame ? state.frame.t : null,
     vehicles: state.frame ? state.frame.vehicles.length : 0, outcome: state.outcome,
     sent: state.sent, refused: state.refused, view_span_m: VIEW_SPAN_M,
   }),
