@@ -5,7 +5,9 @@ Usage: .venv/bin/python scripts/docs_screenshots.py [--out DIR]      (default do
 It runs ``bikesim run experiments/demo.yaml --pace 0.25 --view 127.0.0.1:0`` into a temporary
 folder, opens the view in headless Chromium (the flags the browser tests use) and holds it,
 with ``bikesimView.pauseAt``, on the first frame at or after :data:`HOLD_T` of the second
-trial, when a car crosses in front: view-single.png (1280 × 720). Then the same
+trial, when a car crosses in front: view-single.png (1280 × 720), and the operator's console
+of the same run once it shows that trial at or after that time: console.png (1280 × 720).
+Then the same
 with the demo's display set to the ``hank`` preset, one window per screen, each holding the
 same frame: view-hank-left.png, -centre, -right and -floor (750 × 600: the walls' 3.0 m ×
 2.4 m). Last, ``bikesim view`` replays the single run's first trial from its file, paused at
@@ -105,6 +107,18 @@ def held(page: Page) -> dict[str, Any]:
     return state
 
 
+def console_picture(console: Page, path: Path) -> dict[str, Any]:
+    """The console once it shows trial :data:`HOLD_TRIAL` at :data:`HOLD_T` or after, with a
+    vehicle in its frame and the trial's status."""
+    console.wait_for_function(
+        f"(s => s.status !== null && s.trial === {HOLD_TRIAL} && s.t >= {HOLD_T} && "
+        "s.vehicles > 0)(window.bikesimConsole.state())", timeout=HOLD_TIMEOUT_MS)
+    console.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    console.screenshot(path=path)
+    shown: dict[str, Any] = console.evaluate("window.bikesimConsole.state()")
+    return shown
+
+
 def replay_picture(browser: Browser, trial: Path, path: Path) -> dict[str, Any]:
     """``bikesim view TRIAL``, paused at :data:`REPLAY_T` and seen from the free camera."""
     with replaying(trial) as (process, url):
@@ -143,6 +157,12 @@ def write_pictures(out: Path) -> list[Path]:
         try:
             with serving(DEMO, folder / "single") as url:
                 [page] = open_views(browser, [url], SINGLE)
+                console = browser.new_context(viewport=SINGLE, device_scale_factor=1).new_page()
+                console.goto(url.replace("/view", "/console"))
+                written.append(out / "console.png")
+                shown = console_picture(console, written[-1])
+                print(f"console: trial {shown['status']['trial']}, t = {shown['t']} s, "
+                      f"{shown['vehicles']} vehicles", file=sys.stderr)
                 state = held(page)
                 written.append(out / "view-single.png")
                 page.screenshot(path=written[-1])

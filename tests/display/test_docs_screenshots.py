@@ -1,4 +1,4 @@
-"""scripts/docs_screenshots.py writes the documentation's six pictures of the demo's view,
+"""scripts/docs_screenshots.py writes the documentation's seven pictures of the demo's view,
 each of its size and none blank, the hank screens all held on one frame, and the replay seen
 from its free camera."""
 
@@ -18,10 +18,11 @@ __all__ = ["chromium"]  # the fixture: it skips without the browser, and fails u
 
 PICTURES = {"view-single.png": (1280, 720), "view-hank-left.png": (750, 600),
             "view-hank-centre.png": (750, 600), "view-hank-right.png": (750, 600),
-            "view-hank-floor.png": (750, 600), "view-replay.png": (1280, 720)}
+            "view-hank-floor.png": (750, 600), "view-replay.png": (1280, 720),
+            "console.png": (1280, 720)}
 
 
-def test_the_script_writes_the_six_pictures_and_none_is_blank(
+def test_the_script_writes_the_seven_pictures_and_none_is_blank(
         tmp_path: Path, chromium: object) -> None:
     done = subprocess.run([sys.executable, str(ROOT / "scripts" / "docs_screenshots.py"),
                            "--out", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
@@ -37,3 +38,4 @@ def test_the_script_writes_the_six_pictures_and_none_is_blank(
         assert pixels.std() > 10, name
     assert "hank: trial" in done.stderr and "single: trial" in done.stderr
     assert "free camera" in done.stderr
+    assert "console: trial 2" in done.stderr
