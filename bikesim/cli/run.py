@@ -23,6 +23,11 @@ if TYPE_CHECKING:
     from bikesim.sim.component import Component
 
 
+CONSOLE_HELP = ("Serve the operator's console at [HOST:]PORT/console without a participant's "
+                "view (with --view it is at --view's address). Bound to other than loopback, it "
+                "asks for the session's token, printed in its URL. Needs --realtime or --pace.")
+
+
 def run(
     file: Annotated[Path, typer.Argument(help="Experiment YAML file.")],
     participant: Annotated[str | None, typer.Option(
@@ -52,10 +57,7 @@ def run(
         "trials start once a browser shows it. Needs --realtime or --pace."))] = None,
     live: Annotated[str | None, typer.Option(help=(
         "Publish each trial's channels for Foxglove as it runs, at ws://[HOST:]PORT."))] = None,
-    console: Annotated[str | None, typer.Option(help=(
-        "Serve the operator's console at [HOST:]PORT/console without a participant's view "
-        "(with --view it is at --view's address). Bound to other than loopback, it asks for "
-        "the session's token, printed in its URL. Needs --realtime or --pace."))] = None,
+    console: Annotated[str | None, typer.Option(help=CONSOLE_HELP)] = None,
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial.
 
