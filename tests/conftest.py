@@ -22,9 +22,11 @@ class CliResult:
     stderr: str
 
 
-def run_cli(*args: str | Path, cwd: Path | None = None, timeout: float = 300) -> CliResult:
-    """Run ``bikesim ARGS`` in a fresh interpreter, as a user would."""
-    env = dict(os.environ, COLUMNS="200")
+def run_cli(*args: str | Path, cwd: Path | None = None, timeout: float = 300,
+            columns: int = 200) -> CliResult:
+    """Run ``bikesim ARGS`` in a fresh interpreter, as a user would, on a terminal
+    ``columns`` wide (a test that reads whole table rows back wants them unwrapped)."""
+    env = dict(os.environ, COLUMNS=str(columns))
     done = subprocess.run(
         [sys.executable, "-m", "bikesim", *map(str, args)],
         cwd=cwd or ROOT, capture_output=True, text=True, timeout=timeout, env=env, check=False,

@@ -119,8 +119,9 @@ def _print_summary(path: Path, meta: dict[str, Any], summary: dict[str, Any],
     stdout.print(f"{path}: experiment {meta.get('experiment', '?')}, participant "
                  f"{meta.get('participant', '?')}, trial {meta.get('trial_index', '?')}, "
                  f"seed {meta.get('seed', '?')}, {meta.get('sumo_version', '?')}")
-    stdout.print(_table(tables.RESULT_COLUMNS, [tables.result_row(int(meta.get("trial_index", 0)),
-                                                                  summary)]))
+    measures = tables.file_measures(meta)
+    stdout.print(_table(tables.result_columns(measures), [tables.result_row(
+        int(meta.get("trial_index", 0)), summary, meta, measures)]))
     stdout.print(_table(tables.GAP_COLUMNS, tables.gap_rows(summary),
                         "lags and gaps at the conflict points [s]"))
     stdout.print(_table(tables.CLOSEST_COLUMNS, tables.closest_rows(summary),
@@ -156,7 +157,7 @@ def _review_folder(folder: Path) -> tuple[list[Any], list[BikesimError]]:
     """Print one row per finished trial under ``folder``. Returns their TrialViews, and why
     each damaged trial file could not be read."""
     from bikesim.review.folder import find_trials, open_readable_trials
-    from bikesim.review.tables import FOLDER_COLUMNS, folder_row
+    from bikesim.review.tables import folder_columns, folder_measures, folder_row
 
     files = find_trials(folder)
     if not files.finished:
@@ -165,9 +166,10 @@ def _review_folder(folder: Path) -> tuple[list[Any], list[BikesimError]]:
                          file=folder)
     views, damaged = open_readable_trials(files.finished)
     if views:
-        table = Table(*FOLDER_COLUMNS, title=f"{folder}: {plural(len(views), 'trial')}")
+        measures = folder_measures(view.metadata for view in views)
+        table = Table(*folder_columns(measures), title=f"{folder}: {plural(len(views), 'trial')}")
         for view in views:
-            table.add_row(*folder_row(view.metadata, view.summary))
+            table.add_row(*folder_row(view.metadata, view.summary, measures))
         stdout.print(table)
     if files.partial:
         stdout.print(f"skipped {plural(len(files.partial), 'unfinished trial file')} (.partial): "

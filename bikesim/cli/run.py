@@ -18,6 +18,7 @@ from bikesim.foundation.text import plural
 
 if TYPE_CHECKING:
     from bikesim.hil.virtual_rig import Faults
+    from bikesim.protocol.protocol import MeasureName
     from bikesim.rig.settings import LinkSettings
     from bikesim.session.runner import TrialStart
     from bikesim.sim.component import Component
@@ -71,6 +72,9 @@ class TerminalReport:
         from bikesim.review.tables import GAP_COLUMNS
 
         self.results = Table()
+        self.title = ""
+        self.measures: tuple[MeasureName, ...] = ()
+        self.plans: dict[int, dict[str, str]] = {}
         self.gaps = Table("trial", *GAP_COLUMNS, title="lags and gaps at the conflict points [s]")
 
     def notice(self, line: str) -> None:
@@ -81,13 +85,17 @@ class TerminalReport:
             stdout.print(line)
 
     def session_started(self, experiment: str, participant: str, session_number: int) -> None:
-        from bikesim.review.tables import RESULT_COLUMNS
-
-        self.results = Table(*RESULT_COLUMNS, title=f"{experiment} — {participant}"
-                             + (f", session {session_number}" if session_number > 1 else ""))
+        self.title = f"{experiment} — {participant}" + (
+            f", session {session_number}" if session_number > 1 else "")
 
     def trial_started(self, trial: TrialStart) -> Sequence[Component]:
         from bikesim.hil.operator import OperatorView
+        from bikesim.review.tables import result_columns
+
+        if not self.measures:  # the study's measures are the table's columns
+            self.measures = trial.loaded.measures
+            self.results = Table(*result_columns(self.measures), title=self.title)
+        self.plans[trial.plan.index] = trial.plan.metadata()
 
         stderr.print(f"trial {trial.plan.index}/{trial.trials} …", highlight=False)
         if trial.pacer is None or not sys.stderr.isatty():
@@ -100,7 +108,7 @@ class TerminalReport:
 
         for line in _timing_lines(index, summary):
             stderr.print(line)
-        self.results.add_row(*result_row(index, summary))
+        self.results.add_row(*result_row(index, summary, self.plans.get(index), self.measures))
         for row in gap_rows(summary):
             self.gaps.add_row(str(index), *row)
 

@@ -32,7 +32,14 @@ from bikesim.protocol.experiment import (
     RiderSettings,
 )
 from bikesim.protocol.planning import TrialPlan, plan_trials
-from bikesim.protocol.protocol import BicycleRule, ParticipantId, ParticipantRecord, ProtocolSettings
+from bikesim.protocol.protocol import (
+    DEFAULT_MEASURES,
+    BicycleRule,
+    MeasureName,
+    ParticipantId,
+    ParticipantRecord,
+    ProtocolSettings,
+)
 from bikesim.protocol.schedule import ProtocolSource, plan_protocol
 from bikesim.protocol.sites import Site
 from bikesim.riders.motorcycle_controls import DEFAULT_DESIGN_SPEEDS, LeanSchedule
@@ -139,6 +146,12 @@ class LoadedExperiment:
     participant_riders: tuple[RiderSettings | MotorcycleRiderSettings, ...] = ()
     """Each synthetic participant's rider section: the experiment's with the group's
     parameters drawn in (:meth:`for_participant` puts it in place)."""
+
+    @property
+    def measures(self) -> tuple[MeasureName, ...]:
+        """What the study reports: the protocol's ``measures``, the default ones for listed
+        trials (what ``run`` and ``review`` print)."""
+        return DEFAULT_MEASURES if self.protocol is None else tuple(self.protocol.measures)
 
     @cached_property
     def resolved_yaml(self) -> str:

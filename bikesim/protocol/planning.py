@@ -10,7 +10,9 @@ seed, per-vehicle types and speeds, and aligned or rolling pairs. Every error is
 
 from __future__ import annotations
 
+import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
@@ -45,6 +47,10 @@ from bikesim.traffic.scenario import Scenario
 
 FactorLevel = bool | int | float | str
 """A factor's level label in a plan."""
+
+PLAN_COLUMNS = ("block", "block_kind", "block_index", "block_trial", "condition", "repetition")
+"""Where a trial comes from in its protocol (:meth:`TrialPlan.record`), as a results table's
+columns; each factor's level is a ``factor.<name>`` column beside them."""
 
 
 @dataclass(frozen=True)
@@ -91,6 +97,30 @@ class TrialPlan:
                 "block_index": self.block_index, "block_trial": self.block_trial,
                 "condition": self.condition, "repetition": self.repetition,
                 "factors": dict(self.factors), "timeout": self.timeout, "lanes": self.conditions()}
+
+    def metadata(self) -> dict[str, str]:
+        """Where the trial comes from (:data:`PLAN_COLUMNS`, and ``factors``: each factor's
+        level as a JSON object) as the trial file's metadata strings
+        (:func:`plan_columns` reads them back)."""
+        record = self.record()
+        return {**{key: str(record[key]) for key in PLAN_COLUMNS},
+                "factors": json.dumps(dict(self.factors))}
+
+
+def plan_columns(metadata: Mapping[str, str]) -> dict[str, Any]:
+    """A trial file's :meth:`TrialPlan.metadata` as results columns: :data:`PLAN_COLUMNS`
+    (integers where the plan has them) and ``factor.<name>`` per factor; None for what a
+    file written before trial files recorded their plan does not say."""
+    columns: dict[str, Any] = {}
+    for key in PLAN_COLUMNS:
+        value = metadata.get(key)
+        numeric = key not in ("block", "block_kind")
+        columns[key] = (int(value) if value is not None and numeric and value.lstrip("-").isdigit()
+                        else None if numeric else value)
+    factors = json.loads(metadata.get("factors") or "{}")
+    if isinstance(factors, dict):
+        columns.update({f"factor.{name}": level for name, level in factors.items()})
+    return columns
 
 
 def _conditions(design: StreamDesign) -> dict[str, object]:

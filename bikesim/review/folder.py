@@ -12,6 +12,7 @@ import pandas as pd
 
 from bikesim.errors import InputError, TrialFileError
 from bikesim.foundation.text import one_based
+from bikesim.protocol.planning import plan_columns
 from bikesim.review.trial import TrialView, open_trial
 
 TRIAL_PATTERN = "trial-*.mcap"
@@ -61,6 +62,9 @@ def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[
     ``min_ttc``) when and with which vehicle it happened (its SUMO id, ``<lane>.NNN``, NNN
     its number from 1). ``accepted_gap_number`` is the accepted gap's number in its lane
     from 1, as the results table prints it (gap k closes at vehicle k + 1; empty for a lag).
+    ``block`` … ``repetition`` and ``factor.<name>`` say where the trial comes from in its
+    protocol (:func:`bikesim.protocol.planning.plan_columns`; empty in a file written before
+    trial files recorded them).
     ``gaps_judged`` lists the size
     [s] of every gap presented before the bicycle started (NaN for one no vehicle
     closed) and ``gaps_accepted`` whether the rider took it
@@ -73,6 +77,7 @@ def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[
         "participant": meta.get("participant"),
         "group": meta.get("participant_group") or None,
         "trial": int(meta["trial_index"]) if meta.get("trial_index", "").isdigit() else None,
+        **plan_columns(meta),
         "outcome": summary.get("outcome"),
         "reason": summary.get("reason"),
         "duration": summary.get("duration"),

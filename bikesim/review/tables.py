@@ -1,15 +1,16 @@
-"""One results row per trial, shared by ``bikesim run`` and ``bikesim review``."""
+"""One results row per trial, shared by ``bikesim run`` and ``bikesim review``: where the
+trial comes from in its protocol, then the measures its protocol's ``measures`` lists."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-from bikesim.foundation.text import one_based
+import orjson
 
-RESULT_COLUMNS = ("trial", "outcome", "accepted gap (designed→achieved)", "start delay",
-                  "crossing time", "time to spare", "closest: distance, TTC",
-                  "max |achieved−designed|")
+from bikesim.foundation.text import one_based
+from bikesim.protocol.planning import plan_columns
+from bikesim.protocol.protocol import DEFAULT_MEASURES, MeasureName
 
 
 def _seconds(value: float | None, digits: int = 3) -> str:
@@ -32,12 +33,6 @@ def accepted_label(accepted: Mapping[str, Any] | None) -> str:
     return _accepted(accepted)
 
 
-def _closest(lane: Mapping[str, Any]) -> str:
-    distance, ttc = lane.get("min_distance"), lane.get("min_ttc")
-    return (("—" if distance is None else f"{distance['value']:.2f} m") + " / "
-            + ("—" if ttc is None else _seconds(ttc["value"], 2)))
-
-
 GAP_COLUMNS = ("lane", "definition", "designed: lag, gaps", "achieved: lag, gaps")
 
 
@@ -53,21 +48,98 @@ def gap_rows(summary: Mapping[str, Any]) -> list[list[str]]:
     return rows
 
 
-def result_row(trial: int, summary: Mapping[str, Any]) -> list[str]:
-    """The cells of one trial's results row, in :data:`RESULT_COLUMNS` order."""
-    lanes = summary["lanes"]
-    spare = ", ".join(f"{lane['lane']} {_seconds(lane['time_to_spare'], 2)}" for lane in lanes)
-    closest = ", ".join(f"{lane['lane']} {_closest(lane)}" for lane in lanes)
-    return [
-        str(trial),
-        summary["outcome"],
-        _accepted(summary["accepted_gap"]),
-        _seconds(summary["start_delay"]),
-        _seconds(summary["crossing_time"]),
-        spare,
-        closest,
-        timing_error(lanes),
-    ]
+PLAN_CELLS = ("block: trial, repetition", "factors")
+"""The results row's cells that say where the trial comes from in its protocol."""
+
+TIMING_COLUMN = "max |achieved−designed|"
+"""The traffic's timing check (``max_timing_error``): the per-trial results row always ends
+with it, whatever the protocol's ``measures`` say, for it checks the platform rather than
+measuring the participant."""
+
+
+def _count(key: str) -> Callable[[Mapping[str, Any]], str]:
+    return lambda summary: str(len(summary.get(key) or []))
+
+
+def _per_lane(cell: Callable[[Mapping[str, Any]], str]) -> Callable[[Mapping[str, Any]], str]:
+    return lambda summary: ", ".join(f"{lane['lane']} {cell(lane)}" for lane in summary["lanes"])
+
+
+def _closest_value(name: str, unit: str, digits: int) -> Callable[[Mapping[str, Any]], str]:
+    def cell(lane: Mapping[str, Any]) -> str:
+        value = lane.get(name)
+        return "—" if value is None else f"{value['value']:.{digits}f} {unit}"
+    return _per_lane(cell)
+
+
+def _decision(summary: Mapping[str, Any]) -> str:
+    decision = summary.get("decision")
+    return _seconds(None if not isinstance(decision, Mapping) else decision.get("t"))
+
+
+MEASURE_CELLS: dict[MeasureName, tuple[str, Callable[[Mapping[str, Any]], str]]] = {
+    "outcome": ("outcome", lambda summary: str(summary["outcome"])),
+    "reason": ("reason", lambda summary: str(summary.get("reason") or "—")),
+    "duration": ("duration", lambda summary: _seconds(summary.get("duration"))),
+    "accepted_gap": ("accepted gap (designed→achieved)",
+                     lambda summary: _accepted(summary["accepted_gap"])),
+    "start_delay": ("start delay", lambda summary: _seconds(summary["start_delay"])),
+    "start_moving": ("start moving", lambda summary: _seconds(summary.get("start_moving"))),
+    "decision": ("decision", _decision),
+    "crossing_time": ("crossing time", lambda summary: _seconds(summary["crossing_time"])),
+    "time_to_spare": ("time to spare", _per_lane(lambda lane: _seconds(lane["time_to_spare"], 2))),
+    "min_distance": ("min distance", _closest_value("min_distance", "m", 2)),
+    "min_ttc": ("min TTC", _closest_value("min_ttc", "s", 2)),
+    "max_timing_error": (TIMING_COLUMN, lambda summary: timing_error(summary["lanes"])),
+    "collisions": ("collisions", _count("collisions")),
+    "sumo_collisions": ("SUMO collisions", _count("sumo_collisions")),
+}
+"""Each measure a protocol's ``measures`` may list: its column's header and its cell, from
+the trial's ``/trial/summary`` (per-lane measures as ``lane value`` pairs in crossing order)."""
+
+
+def file_measures(metadata: Mapping[str, str]) -> tuple[MeasureName, ...]:
+    """The measures a trial file's study reports (its metadata's ``measures``); the default
+    ones for a file written before trial files recorded them."""
+    listed = orjson.loads(metadata.get("measures") or "null")
+    if not isinstance(listed, list):
+        return DEFAULT_MEASURES
+    return tuple(name for name in listed if name in MEASURE_CELLS)
+
+
+def _row_measures(measures: Sequence[MeasureName]) -> list[MeasureName]:
+    """The per-trial row's measure columns: ``measures`` in order, the timing check last."""
+    return [*(name for name in measures if name != "max_timing_error"), "max_timing_error"]
+
+
+def result_columns(measures: Sequence[MeasureName] = DEFAULT_MEASURES) -> tuple[str, ...]:
+    """The headers of :func:`result_row`'s cells for a study that reports ``measures``."""
+    return ("trial", *(MEASURE_CELLS[name][0] for name in _row_measures(measures)), *PLAN_CELLS)
+
+
+def plan_cells(metadata: Mapping[str, str]) -> list[str]:
+    """Where the trial comes from, from its plan's metadata
+    (:meth:`bikesim.protocol.planning.TrialPlan.metadata`): ``practice: 2, rep 1`` and the
+    factor levels (``speed=30, gap=4``); ``—`` for what an older file does not record."""
+    plan = plan_columns(metadata)
+    if plan["block"] is None:
+        place = "—"
+    else:
+        place = f"{plan['block']}: {plan['block_trial']}, rep {plan['repetition']}"
+        if plan["block_kind"] == "practice" and plan["block"] != "practice":
+            place += " (practice)"
+    factors = ", ".join(f"{key.removeprefix('factor.')}={value}" for key, value in plan.items()
+                        if key.startswith("factor."))
+    return [place, factors or "—"]
+
+
+def result_row(trial: int, summary: Mapping[str, Any], metadata: Mapping[str, str] | None = None,
+               measures: Sequence[MeasureName] = DEFAULT_MEASURES) -> list[str]:
+    """The cells of one trial's results row, in :func:`result_columns` order: the trial, each
+    of ``measures``, the timing check, and where the trial comes from (``metadata``: its
+    plan's, :func:`plan_cells`)."""
+    return [str(trial), *(MEASURE_CELLS[name][1](summary) for name in _row_measures(measures)),
+            *plan_cells(metadata or {})]
 
 
 def timing_error(lanes: Sequence[Mapping[str, Any]]) -> str:
@@ -172,35 +244,29 @@ def display_rows(summary: Mapping[str, Any]) -> list[list[str]]:
              ms("latency_max_ms")]]
 
 
-FOLDER_COLUMNS = ("experiment", "participant", "trial", "outcome", "accepted gap (designed→achieved)",
-                  "start delay", "crossing time", "time to spare", "min distance", "min TTC")
+FOLDER_COLUMNS = ("experiment", "participant", "trial")
+"""The first cells of a folder's rows; each measure of the trials' studies follows, then
+:data:`PLAN_CELLS`."""
 
 
-def folder_row(metadata: Mapping[str, str], summary: Mapping[str, Any]) -> list[str]:
-    """One trial of a folder, in :data:`FOLDER_COLUMNS` order; per-lane measures as
+def folder_measures(metadatas: Iterable[Mapping[str, str]]) -> list[MeasureName]:
+    """The measures a folder's table prints: every one the trials' studies report, in the
+    order the first trial that reports it lists them."""
+    measures: list[MeasureName] = []
+    for metadata in metadatas:
+        measures += [name for name in file_measures(metadata) if name not in measures]
+    return measures
+
+
+def folder_columns(measures: Sequence[MeasureName]) -> tuple[str, ...]:
+    """The headers of :func:`folder_row`'s cells."""
+    return (*FOLDER_COLUMNS, *(MEASURE_CELLS[name][0] for name in measures), *PLAN_CELLS)
+
+
+def folder_row(metadata: Mapping[str, str], summary: Mapping[str, Any],
+               measures: Sequence[MeasureName] = DEFAULT_MEASURES) -> list[str]:
+    """One trial of a folder, in :func:`folder_columns` order; per-lane measures as
     ``lane value`` pairs in crossing order."""
-    lanes = summary["lanes"]
-
-    def per_lane(cell: Any) -> str:
-        return ", ".join(f"{lane['lane']} {cell(lane)}" for lane in lanes)
-
-    def distance(lane: Mapping[str, Any]) -> str:
-        value = lane.get("min_distance")
-        return "—" if value is None else f"{value['value']:.2f} m"
-
-    def ttc(lane: Mapping[str, Any]) -> str:
-        value = lane.get("min_ttc")
-        return "—" if value is None else _seconds(value["value"], 2)
-
-    return [
-        metadata.get("experiment", "?"),
-        metadata.get("participant", "?"),
-        metadata.get("trial_index", "?"),
-        summary["outcome"],
-        _accepted(summary["accepted_gap"]),
-        _seconds(summary["start_delay"]),
-        _seconds(summary["crossing_time"]),
-        per_lane(lambda lane: _seconds(lane["time_to_spare"], 2)),
-        per_lane(distance),
-        per_lane(ttc),
-    ]
+    return [metadata.get("experiment", "?"), metadata.get("participant", "?"),
+            metadata.get("trial_index", "?"), *(MEASURE_CELLS[name][1](summary) for name in measures),
+            *plan_cells(metadata)]

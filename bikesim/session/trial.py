@@ -291,6 +291,8 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         "seed": orjson.dumps(seed).decode(),
         "conditions": orjson.dumps(plan.conditions()).decode(),
         "designs": orjson.dumps([dataclasses.asdict(d) for d in plan.designs]).decode(),
+        **plan.metadata(),
+        "measures": orjson.dumps(loaded.measures).decode(),
         "scenario": scenario.name,
         "network_sha256": network_sha256,
         "bikesim_version": bikesim.__version__,

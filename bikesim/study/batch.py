@@ -51,9 +51,6 @@ from bikesim.riders.population import participant_ids
 
 McapMode = Literal["all", "failures", "none"]
 MCAP_MODES: tuple[McapMode, ...] = ("all", "failures", "none")
-PLAN_COLUMNS = ("block", "block_kind", "block_index", "block_trial", "condition", "repetition")
-"""Columns of every row from the trial's plan (:meth:`TrialPlan.record`); each protocol
-factor's level is a ``factor.<name>`` column."""
 FAILED_OUTCOMES = frozenset({"aborted", "error"})
 """Outcomes of a trial that did not run to its end (``--mcap failures`` keeps their files)."""
 
@@ -127,7 +124,9 @@ def run_participant(spec: BatchSpec, index: int) -> ParticipantRows:
             if path is not None:
                 path.parent.mkdir(parents=True, exist_ok=True)
             meta = {"experiment": loaded.experiment.name, "participant": pid,
-                    "participant_group": person.group, "trial_index": str(plan.index)}
+                    "participant_group": person.group, "trial_index": str(plan.index),
+                    # The trial's place in the protocol and its factor levels.
+                    **plan.metadata()}
             try:
                 # One SUMO per process: a Dask worker given more than one thread must
                 # still run one trial at a time.
@@ -141,10 +140,6 @@ def run_participant(spec: BatchSpec, index: int) -> ParticipantRows:
                 summary, error = {"outcome": "error", "reason": _describe(exc)}, _describe(exc)
             row = {"participant_index": index, **summary_record(meta, summary)}
             row.update({f"param.{key}": value for key, value in person.parameters.items()})
-            # The trial's place in the protocol and its factor levels (its conditions).
-            plan_record = plan.record()
-            row.update({key: plan_record[key] for key in PLAN_COLUMNS})
-            row.update({f"factor.{key}": value for key, value in plan.factors})
             row["error"] = error
             simulated += float(summary.get("duration") or 0.0)
             row["file"] = None if path is None else _keep(spec, path, kept / name, str(row["outcome"]))

@@ -9,9 +9,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from bikesim.protocol.protocol import DEFAULT_MEASURES
 from bikesim.review import open_trial
 from bikesim.review.plot import trial_figure
-from tests.cli.test_run_review import table_rows
+from bikesim.review.tables import folder_columns, result_columns
+from tests.cli.test_run_review import WIDE, table_rows
 from tests.conftest import TWO_LANE_STREET, run_cli
 
 # The demo's first trial on its two-lane street; one synthetic rider of a 3.5 s critical gap
@@ -58,9 +60,10 @@ def test_the_accepted_gap_has_one_number_in_every_table_file_and_plot(tmp_path: 
     [parquet] = results["accepted_gap_number"]
     assert parquet == number
     csv = tmp_path / "trials.csv"
-    reviewed = run_cli("review", path, "--csv", csv)
+    reviewed = run_cli("review", path, "--csv", csv, columns=WIDE)
     assert reviewed.returncode == 0, reviewed.stderr
-    [row] = [row for row in table_rows(reviewed.stdout) if len(row) == 8 and row[0] == "1"]
+    [row] = [row for row in table_rows(reviewed.stdout)
+             if len(row) == len(result_columns()) and row[0] == "1"]
     assert gap_number(row[2]) == number
     assert row[2].startswith(f"{accepted['lane']} gap {number} ")
     # The events table names each vehicle by its id, not by the file's index from 0.
@@ -68,9 +71,10 @@ def test_the_accepted_gap_has_one_number_in_every_table_file_and_plot(tmp_path: 
     assert not re.search(r"\bindex=", reviewed.stdout)
     [from_csv] = pd.read_csv(csv)["accepted_gap_number"]
     assert from_csv == number
-    folder = run_cli("review", batch / "trials")
+    folder = run_cli("review", batch / "trials", columns=WIDE)
     assert folder.returncode == 0, folder.stderr
-    [folder_row] = [row for row in table_rows(folder.stdout) if len(row) == 10]
+    [folder_row] = [row for row in table_rows(folder.stdout)
+                    if len(row) == len(folder_columns(DEFAULT_MEASURES))]
     assert gap_number(folder_row[4]) == number
     figure = trial_figure(open_trial(path))
     title = figure.get_suptitle()

@@ -14,8 +14,10 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from bikesim.errors import TrialFileError
+from bikesim.protocol.protocol import DEFAULT_MEASURES
 from bikesim.review import open_trial
-from tests.cli.test_run_review import table_rows
+from bikesim.review.tables import folder_columns
+from tests.cli.test_run_review import WIDE, table_rows
 from tests.conftest import DEMO, run_cli
 from tests.review.trials import run_trials
 
@@ -170,7 +172,7 @@ def test_a_bad_trial_file_in_a_folder(kind: str, good: Path, tmp_path: Path) -> 
     path = bad_file(kind, good, folder / "trial-002.mcap")
     csv = tmp_path / "trials.csv"
     for options in ([], ["--csv", str(csv)]):
-        done = run_cli("review", tmp_path / "runs", *options, cwd=tmp_path)
+        done = run_cli("review", tmp_path / "runs", *options, cwd=tmp_path, columns=WIDE)
         assert done.returncode == 2, (options, done.stderr)
         line = done.stderr.strip()
         assert line.startswith(f"bikesim: error: {path}: {PROBLEMS[kind]}"), (options, line)
@@ -191,14 +193,14 @@ def test_a_folder_prints_its_good_trials_and_names_each_damaged_one(good: Path, 
     expected_rows = [("P01", str(int(original.stem.removeprefix("trial-")))) for original in originals]
     csv = tmp_path / "trials.csv"
     for options in ([], ["--csv", str(csv)]):
-        done = run_cli("review", tmp_path / "runs", *options, cwd=tmp_path)
+        done = run_cli("review", tmp_path / "runs", *options, cwd=tmp_path, columns=WIDE)
         assert done.returncode == 2, (options, done.stderr)
         assert "Traceback" not in done.stderr
         lines = done.stderr.strip().splitlines()
         assert len(lines) == len(damaged), lines
         for line, (path, kind) in zip(lines, damaged.items(), strict=True):
             assert line.startswith(f"bikesim: error: {path}: {PROBLEMS[kind]}"), line
-        rows = [row for row in table_rows(done.stdout) if len(row) == 10]
+        rows = [row for row in table_rows(done.stdout) if len(row) == len(folder_columns(DEFAULT_MEASURES))]
         assert [(row[1], row[2]) for row in rows] == expected_rows
         assert not csv.exists()
         if options:

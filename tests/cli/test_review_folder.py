@@ -10,8 +10,10 @@ import orjson
 import pandas as pd
 import pytest
 
+from bikesim.protocol.protocol import DEFAULT_MEASURES
 from bikesim.review import open_trial
-from tests.cli.test_run_review import table_rows
+from bikesim.review.tables import folder_columns
+from tests.cli.test_run_review import WIDE, table_rows
 from tests.conftest import DEMO, run_cli
 
 
@@ -43,9 +45,9 @@ def seconds(value: float | None) -> str:
 
 def test_an_experiment_folder_is_one_row_per_trial_and_names_the_unfinished(runs: Path) -> None:
     folder = runs / "demo"
-    done = run_cli("review", folder, cwd=runs)
+    done = run_cli("review", folder, cwd=runs, columns=WIDE)
     assert done.returncode == 0, done.stderr
-    rows = [row for row in table_rows(done.stdout) if len(row) == 10]
+    rows = [row for row in table_rows(done.stdout) if len(row) == len(folder_columns(DEFAULT_MEASURES))]
     outcomes = session_outcomes(folder)
     assert [(row[1], row[2]) for row in rows] == sorted(outcomes)
     for row in rows:
@@ -62,9 +64,9 @@ def test_an_experiment_folder_is_one_row_per_trial_and_names_the_unfinished(runs
 
 
 def test_a_participant_folder_is_its_trials_only(runs: Path) -> None:
-    done = run_cli("review", runs / "demo" / "P01", cwd=runs)
+    done = run_cli("review", runs / "demo" / "P01", cwd=runs, columns=WIDE)
     assert done.returncode == 0, done.stderr
-    rows = [row for row in table_rows(done.stdout) if len(row) == 10]
+    rows = [row for row in table_rows(done.stdout) if len(row) == len(folder_columns(DEFAULT_MEASURES))]
     assert [(row[1], row[2]) for row in rows] == [("P01", "1"), ("P01", "2"), ("P01", "3")]
     assert "unfinished" not in done.stdout
 

@@ -13,8 +13,8 @@ import pytest
 from bikesim.foundation.measures import compute_measures
 from bikesim.protocol.load import load_experiment
 from bikesim.review import open_trial
-from bikesim.review.tables import result_row
-from tests.cli.test_run_review import table_rows
+from bikesim.review.tables import file_measures, result_row
+from tests.cli.test_run_review import WIDE, table_rows
 from tests.conftest import DEMO, run_cli
 from tests.review.trials import colliding_experiment
 
@@ -24,7 +24,7 @@ OUTCOMES = {"cleared", "collision", "timeout", "aborted"}
 
 def run(experiment: Path, out: Path) -> tuple[Path, list[list[str]]]:
     """``bikesim run``: the participant folder and the printed results rows."""
-    done = run_cli("run", experiment, "--out", out, cwd=out)
+    done = run_cli("run", experiment, "--out", out, cwd=out, columns=WIDE)
     assert done.returncode == 0, done.stderr
     rows = [row for row in table_rows(done.stdout) if len(row) > 1 and row[1] in OUTCOMES]
     return out / load_experiment(experiment).experiment.name / "P01", rows
@@ -57,7 +57,7 @@ def test_measures_recomputed_from_the_files_events_are_its_summary_and_the_print
         recomputed = compute_measures(view.events, plan.designs, last_phase["phase"],
                                       view.summary["reason"], last_phase["t"])
         assert recomputed == view.summary
-        assert result_row(plan.index, recomputed) == row
+        assert result_row(plan.index, recomputed, view.metadata, file_measures(view.metadata)) == row
 
 
 def test_review_prints_each_lanes_closest_approach_and_the_collisions(
@@ -65,7 +65,7 @@ def test_review_prints_each_lanes_closest_approach_and_the_collisions(
     experiment, folder, _printed = demo_run
     collisions = 0
     for path in sorted(folder.glob("trial-*.mcap")):
-        done = run_cli("review", path)
+        done = run_cli("review", path, columns=WIDE)
         assert done.returncode == 0, done.stderr
         rows = table_rows(done.stdout)
         summary = open_trial(path).summary

@@ -7,8 +7,12 @@ from pathlib import Path
 import orjson
 
 from bikesim.record.mcap import iter_raw_messages, read_trial
-from bikesim.review.tables import result_row
+from bikesim.review.tables import file_measures, result_row
+from bikesim.review.trial import open_trial
 from tests.conftest import DEMO, run_cli
+
+WIDE = 400
+"""Columns of a terminal on which a results table of two lanes does not wrap."""
 
 
 def table_rows(stdout: str) -> list[list[str]]:
@@ -26,7 +30,8 @@ def test_validate_checks_without_running_or_writing(tmp_path: Path) -> None:
 
 def test_run_writes_one_file_per_trial_and_review_reads_the_same_measures_back(tmp_path: Path) -> None:
     out = tmp_path / "runs"
-    result = run_cli("run", DEMO, "--participant", "P02", "--out", out, cwd=tmp_path)
+    result = run_cli("run", DEMO, "--participant", "P02", "--out", out, cwd=tmp_path,
+                     columns=WIDE)
     assert result.returncode == 0, result.stderr
     folder = out / "demo" / "P02"
     files = sorted(p.name for p in folder.iterdir())
@@ -38,8 +43,9 @@ def test_run_writes_one_file_per_trial_and_review_reads_the_same_measures_back(t
         trial_path = folder / f"trial-{index:03d}.mcap"
         # The printed row is exactly the row made from the file's summary.
         summary = read_trial(trial_path).topic("/trial/summary")[0][1]
-        assert row == result_row(index, summary)
-        review = run_cli("review", trial_path, cwd=tmp_path)
+        metadata = open_trial(trial_path).metadata
+        assert row == result_row(index, summary, metadata, file_measures(metadata))
+        review = run_cli("review", trial_path, cwd=tmp_path, columns=WIDE)
         assert review.returncode == 0, review.stderr
         assert row in table_rows(review.stdout)
         assert "vehicle_arrive" in review.stdout and "lane_exit" in review.stdout

@@ -9,11 +9,13 @@ from pathlib import Path
 from typing import Any
 
 from bikesim.record.mcap import read_trial
+from bikesim.review.tables import result_columns
 from tests.cli.test_run_resume import PACE, interrupt_in_trial, short_experiment
-from tests.cli.test_run_review import table_rows
+from tests.cli.test_run_review import WIDE, table_rows
 from tests.conftest import run_cli
 
-MAX_COLUMN = 7  # max |achieved−designed|, the last of the results row's eight cells
+MAX_COLUMN = result_columns().index("max |achieved−designed|")
+CELLS = len(result_columns())  # of a results row, for a study of the default measures
 
 
 def expected_cell(summary: dict[str, Any]) -> tuple[str, int, int]:
@@ -42,9 +44,9 @@ def test_a_trial_cut_short_says_how_many_designed_arrivals_it_never_reached(tmp_
     assert summary["outcome"] == "aborted"
     cell, designed, missing = expected_cell(summary)
     assert 0 < missing < designed, (summary["duration"], PACE, cell)  # the case this is about
-    done = run_cli("review", path)
+    done = run_cli("review", path, columns=WIDE)
     assert done.returncode == 0, done.stderr
-    [row] = [row for row in table_rows(done.stdout) if len(row) == 8 and row[0] == "1"]
+    [row] = [row for row in table_rows(done.stdout) if len(row) == CELLS and row[0] == "1"]
     assert row[1] == "aborted"
     assert row[MAX_COLUMN] == cell
     assert f"({missing} of {designed} not reached)" in row[MAX_COLUMN]
@@ -52,9 +54,9 @@ def test_a_trial_cut_short_says_how_many_designed_arrivals_it_never_reached(tmp_
 
 def test_a_finished_trial_with_every_value_achieved_prints_the_bare_maximum(tmp_path: Path) -> None:
     experiment, out = short_experiment(tmp_path), tmp_path / "runs"
-    done = run_cli("run", experiment, "--out", out)
+    done = run_cli("run", experiment, "--out", out, columns=WIDE)
     assert done.returncode == 0, done.stderr
-    rows = [row for row in table_rows(done.stdout) if len(row) == 8]
+    rows = [row for row in table_rows(done.stdout) if len(row) == CELLS]
     assert [row[0] for row in rows] == ["1", "2", "3"]
     for row in rows:
         summary = read_trial(out / "short" / "P01" / f"trial-{int(row[0]):03d}.mcap"
