@@ -30,6 +30,7 @@ from bikesim.foundation.signal_names import (
 from bikesim.record.mcap import TrialWriter
 from bikesim.record.recorder import BusChannel
 from bikesim.sim.component import Component, TrialContext
+from bikesim.sim.phases import marker_name
 
 FINAL_REPORTS_S: Final = 0.2
 """How long a trial's end waits for the renderers' last reports [s], after its last tick."""
@@ -103,6 +104,7 @@ class SceneStream(Component):
         self.events = ctx.events
         self.stamp_ns = ctx.clock.stamp_ns
         self.last_phase = ctx.phases.phase
+        self.events_seen = len(ctx.events.events)
         self.dt = ctx.clock.dt
         # Only a leaning or steered vehicle publishes these; an upright one shows 0.
         self.leans = BIKE_LEAN in ctx.bus
@@ -138,12 +140,15 @@ class SceneStream(Component):
                 "eye": eye, "patch": self._patch(tick + 1), "vehicles": vehicles}
 
     def _patch(self, tick: int) -> int:
-        """The sync patch at ``tick`` (0 black, 1 white): it flips at a change of phase and
-        every patch period; each flip is a ``sync_flip`` event of the trial."""
+        """The sync patch at ``tick`` (0 black, 1 white): it flips at a change of phase, at
+        an event that makes a lab marker (:func:`~bikesim.sim.phases.marker_name`; the LSL
+        markers are stamped at the same events), and every patch period; each flip is a
+        ``sync_flip`` event of the trial."""
         if self.patch_period_ticks is None:
             return 0
         phase = self.phases.phase
-        cause = ("phase" if phase != self.last_phase
+        marked = self._new_marker()
+        cause = ("phase" if phase != self.last_phase else "marker" if marked
                  else "period" if tick - self.last_flip_tick >= self.patch_period_ticks else None)
         self.last_phase = phase
         if cause is not None:
@@ -153,6 +158,12 @@ class SceneStream(Component):
             self.events.record("sync_flip", self.stamp_ns(tick), patch=self.patch, cause=cause,
                                frame=self.seq)
         return self.patch
+
+    def _new_marker(self) -> bool:
+        """Whether an event that makes a marker was recorded since the last frame."""
+        events = self.events.events
+        seen, self.events_seen = self.events_seen, len(events)
+        return any(marker_name(event) is not None for event in events[seen:])
 
     def step(self, tick: int) -> None:
         data = encode(self.frame(tick))

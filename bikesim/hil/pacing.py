@@ -155,6 +155,12 @@ class Pacer:
         self._restore = None
 
     @property
+    def t0_ns(self) -> int:
+        """When tick 0 was due on the monotonic clock [ns] (set by :meth:`start`): tick k is
+        due at ``t0_ns + k·dt``."""
+        return self._t0
+
+    @property
     def ticks(self) -> int:
         """Ticks paced so far."""
         return len(self._lateness)

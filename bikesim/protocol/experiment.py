@@ -391,6 +391,15 @@ class OutputSettings(StrictModel):
     scene_rate_hz: float = Field(25.0, gt=0, le=1000)
 
 
+class LabSettings(StrictModel):
+    """The lab's other instruments. lsl: open the Lab Streaming Layer outlets
+    ``bikesim-events`` (a marker at each of the trial's events) and ``bikesim-state`` (the
+    ridden vehicle's state at the log rate) for a ``bikesim run`` session, in simulated runs
+    as in real time (:mod:`bikesim.hil.lab`)."""
+
+    lsl: bool = False
+
+
 class Experiment(StrictModel):
     """A whole experiment file. timestep: the master's base step [s].
 
@@ -411,7 +420,8 @@ class Experiment(StrictModel):
     a batch study (:mod:`bikesim.riders.population`), whose groups draw the rider's
     parameters per participant; ``bikesim run`` rides the listed participants with the
     ``rider`` section as it is. ``display``: the participant's view, for a run with
-    ``--view`` (:mod:`bikesim.display.settings`).
+    ``--view`` (:mod:`bikesim.display.settings`). ``lab``: the lab's other instruments
+    (:class:`LabSettings`), if any.
     """
 
     name: Name
@@ -431,6 +441,7 @@ class Experiment(StrictModel):
     population: PopulationSettings | None = None
     output: OutputSettings = OutputSettings()
     display: DisplaySettings = DisplaySettings()
+    lab: LabSettings | None = None
 
     @model_validator(mode="before")
     @classmethod

@@ -162,10 +162,11 @@ class LoadedExperiment:
         for vehicle in ("bicycle", "motorcycle"):
             if resolved[vehicle] is None:
                 del resolved[vehicle]
-        # Likewise whichever of trials and protocol the file does not use.
-        for trials in ("trials", "protocol"):
-            if resolved[trials] is None:
-                del resolved[trials]
+        # Likewise whichever of trials and protocol the file does not use, and a lab
+        # section it does not have (an experiment without one resolves, and hashes, alike).
+        for unused in ("trials", "protocol", "lab"):
+            if resolved[unused] is None:
+                del resolved[unused]
         return dump_yaml(resolved)
 
     @cached_property
@@ -232,7 +233,7 @@ class LoadedExperiment:
         index = self.participant_index(participant)
         experiment = self.experiment.model_dump(mode="json")
         del experiment["participants"]
-        for unused in ("bicycle", "motorcycle", "trials", "protocol"):
+        for unused in ("bicycle", "motorcycle", "trials", "protocol", "lab"):
             if experiment[unused] is None:
                 del experiment[unused]
         record = self.experiment.participant(participant).model_dump(mode="json", exclude_none=True)

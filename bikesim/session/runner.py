@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from bikesim.foundation.streams import PlannedVehicle
     from bikesim.hil.connect import RigConnection
     from bikesim.hil.link import LinkStats
+    from bikesim.hil.lsl import LabOutlets
     from bikesim.hil.pacing import Pacer
     from bikesim.protocol.load import LoadedExperiment
     from bikesim.protocol.planning import TrialPlan
@@ -172,6 +173,11 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             # Bound before anything is written: a port in use is bad input.
             view = links.enter_context(ViewServer(request.view))
             report.notice(f"participant's view at {view.url}")
+        # Opened before anything is written: where LSL cannot start is bad input.
+        lab = None if experiment.lab is None or not experiment.lab.lsl else links.enter_context(
+            contextlib.closing(_lab_outlets(loaded, who)))
+        if lab is not None:
+            report.notice("LSL outlets bikesim-events and bikesim-state open")
         live = None if request.live is None else _live_address(request.live)
         if live is not None:
             report.notice(f"live channels for Foxglove at ws://{live[0]}:{live[1]} while a trial runs")
@@ -192,11 +198,26 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             ridden = loaded.for_participant(who)  # the participant's own bicycle and mass
             if request.realtime:
                 warm_up(ridden, plans[0], who)
-            runs = _Trials(request, ridden, who, plans, connection, view, live, report)
+            runs = _Trials(request, ridden, who, plans, connection, view, live, report, lab)
             for plan in plans:
                 if plan.index in session_plan.to_run:
                     runs.run(plan, session_plan.folder, session)
             report.session_finished(session_plan.folder)
+
+
+def _lab_outlets(loaded: LoadedExperiment, participant: str) -> LabOutlets:
+    """The session's LSL outlets (``lab.lsl``); an :class:`InputError` at ``lab.lsl`` where
+    LSL cannot start."""
+    from bikesim.hil.lsl import LslUnavailable, open_outlets
+
+    experiment = loaded.experiment
+    try:
+        return open_outlets(f"bikesim/{experiment.name}/{participant}",
+                            experiment.output.log_rate_hz)
+    except LslUnavailable as exc:
+        raise loaded.document.error(f"LSL cannot start here: {exc}; see liblsl's settings "
+                                    "(lsl_api.cfg, LSLAPICFG), or leave lab.lsl out",
+                                    ("lab", "lsl"), value=True) from None
 
 
 def _live_address(address: str) -> tuple[str, int]:
@@ -241,10 +262,10 @@ class _Trials:
     def __init__(self, request: SessionRequest, ridden: LoadedExperiment, participant: str,
                  plans: Sequence[TrialPlan], connection: RigConnection | None,
                  view: ViewServer | None, live: tuple[str, int] | None,
-                 report: SessionReport) -> None:
+                 report: SessionReport, lab: LabOutlets | None = None) -> None:
         self.request, self.ridden, self.participant = request, ridden, participant
         self.plans, self.connection, self.view, self.report = plans, connection, view, report
-        self.live = live
+        self.live, self.lab = live, lab
 
     def run(self, plan: TrialPlan, folder: Path, session: SessionLog) -> None:
         """Run ``plan`` into its file in ``folder``; raise when it was aborted."""
@@ -267,6 +288,10 @@ class _Trials:
             from bikesim.session.view import scene_stream
 
             observers = (*observers, scene_stream(self.ridden, plan, self.participant, self.view))
+        if self.lab is not None:
+            from bikesim.hil.lab import lab_streams
+
+            observers = (*observers, lab_streams(self.ridden, plan, self.participant, self.lab, pacer))
         result = run_trial(self.ridden, plan, self.participant, path, pace=self.request.pace,
                            pacer=pacer, controls=None if connection is None else connection.rider,
                            observers=observers, live=self.live)

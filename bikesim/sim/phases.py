@@ -9,10 +9,26 @@ from __future__ import annotations
 from typing import Literal, get_args
 
 from bikesim.errors import BikesimError
-from bikesim.sim.events import EventLog
+from bikesim.sim.events import EventLog, TrialEvent
 
 Outcome = Literal["cleared", "collision", "timeout", "aborted"]
 OUTCOMES: tuple[Outcome, ...] = get_args(Outcome)
+
+
+MARKER_KINDS = frozenset({"gap_presented", "decision", "start_moving", "lane_entry", "lane_exit",
+                          "collision", "link_failsafe", "operator"})
+"""The kinds of trial event the lab's other instruments are told of as they happen (the
+LSL markers of :mod:`bikesim.hil.lab`, and the view's sync patch flips on them)."""
+
+
+def marker_name(event: TrialEvent) -> str | None:
+    """The marker ``event`` makes, None when it makes none: ``trial_end`` for the phase change
+    that ends the trial (its outcome, ``cleared``, ``collision``, ``timeout`` or ``aborted``,
+    in its details), the event's kind for one of :data:`MARKER_KINDS` (``operator``: what
+    the operator did)."""
+    if event.kind == "phase":
+        return "trial_end" if event.data.get("phase") in OUTCOMES else None
+    return event.kind if event.kind in MARKER_KINDS else None
 
 
 class PhaseError(BikesimError):

@@ -130,3 +130,25 @@ def test_the_sync_patch_flips_at_each_change_of_phase_and_every_period_and_logs_
     assert [e.data["patch"] for e in flips] == [1, 0, 1]
     assert patches[9] == 1 and patches[14] == 0 and patches[24] == 1
     assert stream.measures()["sync_flips"] == 3
+
+
+def test_the_sync_patch_flips_at_an_event_that_makes_a_lab_marker_and_not_at_others() -> None:
+    bus = SignalBus({BIKE_X: 0.0, BIKE_Y: 0.0, BIKE_HEADING: 0.0, TRAFFIC_FRAME: TrafficFrame(0)})
+    stream = SceneStream(_Collected(), {"type": "world"}, 10, 0.001, eye_height=1.6, eye_back=0.9,
+                         patch_period_ticks=1000)
+    ctx = _context(bus)
+    stream.start(ctx)
+    patches = []
+    for k in range(10):  # frames at ticks 10, 20, ..., 100
+        if k == 3:
+            ctx.events.record("vehicle_arrive", ctx.clock.stamp_ns(35), lane="near", vehicle="near.001",
+                              index=0)  # no marker
+        if k == 6:
+            ctx.events.record("gap_presented", ctx.clock.stamp_ns(65), lane="near", index=1)
+        patches.append(stream.frame(10 * k + 9)["patch"])
+        stream.seq += 1
+    flips = [e for e in ctx.events.events if e.kind == "sync_flip"]
+    # Only the marker's event flips it, in the first frame after it (tick 70).
+    assert [(e.stamp_ns, e.data["cause"], e.data["patch"]) for e in flips] == [
+        (70_000_000, "marker", 1)]
+    assert patches == [0] * 6 + [1] * 4
