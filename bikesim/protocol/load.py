@@ -32,7 +32,14 @@ from bikesim.protocol.experiment import (
     RiderSettings,
 )
 from bikesim.protocol.planning import TrialPlan, plan_trials
-from bikesim.protocol.protocol import BicycleRule, ParticipantId, ParticipantRecord, ProtocolSettings
+from bikesim.protocol.protocol import (
+    DEFAULT_MEASURES,
+    BicycleRule,
+    MeasureName,
+    ParticipantId,
+    ParticipantRecord,
+    ProtocolSettings,
+)
 from bikesim.protocol.schedule import ProtocolSource, plan_protocol
 from bikesim.protocol.sites import Site
 from bikesim.riders.motorcycle_controls import DEFAULT_DESIGN_SPEEDS, LeanSchedule
@@ -140,6 +147,12 @@ class LoadedExperiment:
     """Each synthetic participant's rider section: the experiment's with the group's
     parameters drawn in (:meth:`for_participant` puts it in place)."""
 
+    @property
+    def measures(self) -> tuple[MeasureName, ...]:
+        """What the study reports: the protocol's ``measures``, the default ones for listed
+        trials (what ``run`` and ``review`` print)."""
+        return DEFAULT_MEASURES if self.protocol is None else tuple(self.protocol.measures)
+
     @cached_property
     def resolved_yaml(self) -> str:
         """The experiment with every default filled in, as YAML."""
@@ -149,10 +162,11 @@ class LoadedExperiment:
         for vehicle in ("bicycle", "motorcycle"):
             if resolved[vehicle] is None:
                 del resolved[vehicle]
-        # Likewise whichever of trials and protocol the file does not use.
-        for trials in ("trials", "protocol"):
-            if resolved[trials] is None:
-                del resolved[trials]
+        # Likewise whichever of trials and protocol the file does not use, and a lab
+        # section it does not have (an experiment without one resolves, and hashes, alike).
+        for unused in ("trials", "protocol", "lab"):
+            if resolved[unused] is None:
+                del resolved[unused]
         return dump_yaml(resolved)
 
     @cached_property
@@ -219,7 +233,7 @@ class LoadedExperiment:
         index = self.participant_index(participant)
         experiment = self.experiment.model_dump(mode="json")
         del experiment["participants"]
-        for unused in ("bicycle", "motorcycle", "trials", "protocol"):
+        for unused in ("bicycle", "motorcycle", "trials", "protocol", "lab"):
             if experiment[unused] is None:
                 del experiment[unused]
         record = self.experiment.participant(participant).model_dump(mode="json", exclude_none=True)
