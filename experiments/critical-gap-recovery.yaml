@@ -7,8 +7,8 @@
 name: critical-gap-recovery
 description: >-
   Two groups of 100 synthetic riders each, log-normal critical gaps of median 3.0 s and
-  3.6 s (sigma of the log 0.1) and logistic decision noise of scale 0.2 s, on the gap
-  set 1.5 to 6.0 s in steps of 0.5 s.
+  3.6 s (sigma of the log 0.1), logistic decision noise of scale 0.2 s and mean start
+  delays of 0.8 s and 1.2 s, on the gap set 1.5 to 6.0 s in steps of 0.5 s.
 seed: 3036
 timestep: 0.001                 # s
 traffic:
@@ -29,10 +29,12 @@ population:
       share: 0.5
       critical_gap: {distribution: lognormal, median: 3.0, sigma: 0.1}   # s
       decision_noise: 0.2                                                 # s
+      start_delay: 0.8          # s, mean: reaction time plus an exponential wait
     - name: tc3.6
       share: 0.5
       critical_gap: {distribution: lognormal, median: 3.6, sigma: 0.1}
       decision_noise: 0.2
+      start_delay: 1.2          # s
 protocol:
   name: gap-set-1.5-to-6
   start: stopped_at_kerb

@@ -119,16 +119,24 @@ def analyze(
     seed: Annotated[int, typer.Option(help="Seed of the --power resampling.")] = 0,
     practice: Annotated[bool, typer.Option(
         "--practice", help="Include practice trials (left out by default).")] = False,
+    json_file: Annotated[Path | None, typer.Option(
+        "--json", help="Write every estimate, under stable keys, to this JSON file.")] = None,
+    covariate: Annotated[list[str] | None, typer.Option(
+        help="A numeric column of the results to add to the Cox model of waiting (repeatable).")
+    ] = None,
 ) -> None:
-    """Gap acceptance by group: acceptance curves, critical gaps (logistic, Raff, Troutbeck),
-    time to spare, start delay and collisions, with 95 % intervals."""
-    guarded(lambda: _analyze(results, plot, by, power, replicates, seed, practice))
+    """Gap acceptance by group: acceptance curves, critical gaps (mixed-effects logistic,
+    GEE, Raff, Troutbeck), time to spare, start delay, collisions and the wait at the kerb
+    (Kaplan–Meier, log-rank, Cox), with 95 % intervals."""
+    guarded(lambda: _analyze(results, plot, by, power, replicates, seed, practice, json_file,
+                             covariate or []))
 
 
 def _analyze(path: Path, plot: Path | None, by: str, power: str | None, replicates: int,
-             seed: int, practice: bool) -> None:
+             seed: int, practice: bool, json_file: Path | None, covariates: list[str]) -> None:
     from bikesim.study.report import analysis_tables
 
     for item in analysis_tables(path, plot=plot, by=by, power=power, replicates=replicates,
-                                seed=seed, practice=practice):
+                                seed=seed, practice=practice, json_path=json_file,
+                                covariates=covariates):
         stdout.print(item)

@@ -55,6 +55,8 @@ def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[
     """One trial's measures as flat columns (SI units: s, m), from its ``trial`` metadata
     and its ``/trial/summary``.
 
+    ``start_moving`` [s] is when the bicycle started moving, from the trial start (empty
+    when it never did): at a kerb start, the time the rider waited.
     ``time_to_spare``, ``min_distance`` and ``min_ttc`` are the smallest over the
     lanes; ``<measure>.<lane>`` columns give each lane's value, and
     ``min_distance_t.<lane>``/``min_distance_vehicle.<lane>`` (and the same for
@@ -82,6 +84,7 @@ def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[
         "accepted_gap_designed": accepted.get("designed"),
         "accepted_gap_achieved": accepted.get("achieved"),
         "start_delay": summary.get("start_delay"),
+        "start_moving": summary.get("start_moving"),
         "crossing_time": summary.get("crossing_time"),
         "time_to_spare": _smallest(lane.get("time_to_spare") for lane in lanes),
         "min_distance": _smallest(_closest(lane, "min_distance").get("value") for lane in lanes),

@@ -473,6 +473,112 @@ def logistic_critical_gap(frame: pd.DataFrame, equal_weights: bool = True) -> pd
                                        "working_correlation", "note"])
 
 
+# --- mixed-effects logistic critical gap (GLMM) ------------------------------------------
+
+GLMM_FIXED_PRIOR_SD = 10.0
+"""Prior SD of the GLMM's fixed effects (intercept [-], slope [1/s]): weak beside the data."""
+
+GLMM_LOG_SD_PRIOR_SD = 1.0
+"""Prior SD of the log of the random intercepts' SD (statsmodels' default ``vcp_p``)."""
+
+GLMM_DRAWS = 20000
+"""Draws from the approximate posterior that give each credible interval."""
+
+
+def _mixed(part: pd.DataFrame, seed: int) -> dict[str, Any]:
+    row: dict[str, Any] = {"n_participants": int(part["participant"].nunique()),
+                           "n_judgements": len(part), "median": math.nan, "ci_low": math.nan,
+                           "ci_high": math.nan, "between_sd": math.nan, "sd_low": math.nan,
+                           "sd_high": math.nan, "decision_noise": math.nan, "note": ""}
+    gap = part["gap"].to_numpy(np.float64)
+    accepted = part["accepted"].to_numpy(np.int64)
+    row["note"] = _why_no_logistic(gap, accepted)
+    if not row["note"] and row["n_participants"] < 2:
+        row["note"] = _not_estimable("a spread between participants needs two or more of them")
+    if row["note"]:
+        return row
+    from scipy import sparse
+    from statsmodels.genmod.bayes_mixed_glm import BinomialBayesMixedGLM
+
+    # Centring the gap keeps the intercept and slope nearly uncorrelated in the posterior,
+    # which the mean-field approximation (independent factors) assumes.
+    centre = float(gap.mean())
+    codes = pd.factorize(part["participant"])[0]
+    exog = np.column_stack([np.ones_like(gap), gap - centre])
+    exog_vc = sparse.csr_matrix((np.ones(len(gap)), (np.arange(len(gap)), codes)),
+                                shape=(len(gap), int(codes.max()) + 1))
+    model = BinomialBayesMixedGLM(accepted, exog, exog_vc, np.zeros(exog_vc.shape[1], np.int64),
+                                  vcp_p=GLMM_LOG_SD_PRIOR_SD, fe_p=GLMM_FIXED_PRIOR_SD)
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        try:
+            fit = model.fit_vb(rng=np.random.default_rng(seed))
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            fit = None
+    if fit is None or not getattr(fit.optim_retvals, "success", False):
+        row["note"] = _not_estimable("the variational fit did not converge")
+        return row
+    mean = np.array([*fit.fe_mean, fit.vcp_mean[0]], dtype=np.float64)
+    sd = np.array([*fit.fe_sd, fit.vcp_sd[0]], dtype=np.float64)
+    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(sd))):
+        row["note"] = _not_estimable("the variational fit gave no finite posterior")
+        return row
+    draws = np.random.default_rng(seed).normal(mean, sd, size=(GLMM_DRAWS, 3))
+    slope = draws[:, 1]
+    if mean[1] <= 0.0 or float(np.mean(slope <= 0.0)) > ALPHA / 2.0:
+        row["note"] = _not_estimable("acceptance does not clearly rise with the gap (slope ≤ 0 "
+                                     "within the credible interval)")
+        return row
+    medians = centre - draws[:, 0] / slope
+    spreads = np.exp(draws[:, 2]) / slope
+    quantiles = (100.0 * ALPHA / 2.0, 100.0 * (1.0 - ALPHA / 2.0))
+    row.update(median=centre - float(mean[0] / mean[1]),
+               between_sd=float(math.exp(mean[2]) / mean[1]),
+               decision_noise=float(1.0 / mean[1]))
+    row["ci_low"], row["ci_high"] = (float(q) for q in np.percentile(medians, quantiles))
+    row["sd_low"], row["sd_high"] = (float(q) for q in np.percentile(spreads, quantiles))
+    return row
+
+
+def mixed_critical_gap(frame: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
+    """Each group's median critical gap and the spread of critical gaps between its
+    participants, from a logistic regression with a random intercept per participant (a
+    generalized linear mixed model, GLMM).
+
+    Model, per group: ``logit P(accept) = β0 + u_i + β1·(gap − ḡ)`` [gap, ḡ in s, β1 in
+    1/s], ḡ the group's mean gap judged, ``u_i ~ N(0, τ²)`` for participant i. Participant
+    i takes a gap half the time at ``t_i = ḡ − (β0 + u_i)/β1``, so the median participant's
+    critical gap is ``ḡ − β0/β1`` [s] and the SD of the critical gaps between participants
+    is ``τ/β1`` [s]; ``1/β1`` [s] is the decision noise, the logistic scale of one rider's
+    choices (:class:`bikesim.riders.critical_gap.GapJudge` draws its choices so). A random
+    slope is not fitted: with the ten or so gaps a participant judges it is seldom
+    identified.
+
+    The fit is Bayesian: statsmodels' ``BinomialBayesMixedGLM.fit_vb``, a mean-field
+    variational approximation to the posterior (independent normal factors for β0, β1, ln τ
+    and each u_i; Blei, Kucukelbir and McAuliffe 2017), with weak normal priors
+    (SD :data:`GLMM_FIXED_PRIOR_SD` on β0 and β1, :data:`GLMM_LOG_SD_PRIOR_SD` on ln τ).
+    ``median`` and ``between_sd`` are computed at the posterior means; ``ci_low``/``ci_high``
+    and ``sd_low``/``sd_high`` are 95 % credible intervals: the 2.5 and 97.5 percentiles of
+    :data:`GLMM_DRAWS` draws from that approximate posterior (``numpy.random.default_rng(seed)``).
+    They are intervals of the approximation, not frequentist confidence intervals; the
+    mean-field approximation tends to make them somewhat narrow.
+
+    Columns: ``group``, ``n_participants``, ``n_judgements``, ``median``, ``ci_low``,
+    ``ci_high``, ``between_sd``, ``sd_low``, ``sd_high``, ``decision_noise`` [s] and
+    ``note`` ("" or, starting "not estimable: ", why the numbers are NaN).
+
+    Breslow, N. E. and Clayton, D. G. (1993). Approximate inference in generalized linear
+    mixed models. Journal of the American Statistical Association 88(421), 9–25.
+    Blei, D. M., Kucukelbir, A. and McAuliffe, J. D. (2017). Variational inference: a review
+    for statisticians. Journal of the American Statistical Association 112(518), 859–877.
+    """
+    rows = [{"group": group, **_mixed(part, seed)} for group, part in _by_group(frame)]
+    return pd.DataFrame(rows, columns=["group", "n_participants", "n_judgements", "median",
+                                       "ci_low", "ci_high", "between_sd", "sd_low", "sd_high",
+                                       "decision_noise", "note"])
+
+
 # --- Raff's critical gap ----------------------------------------------------------------
 
 def _raff(gap: FloatArray, accepted: IntArray) -> tuple[float, str]:
@@ -708,6 +814,295 @@ def by_group_measures(frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+# --- waiting at the kerb: time-to-event models -------------------------------------------
+
+WAITING_COLUMNS = ("start_moving", "duration")
+"""The columns the waiting-time models need besides :data:`RESULT_COLUMNS`: when the bicycle
+started moving and how long the trial ran [s] (``bikesim review --parquet`` and a batch's
+results have both)."""
+
+
+def waiting_times(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per trial: how long the rider waited at the kerb, and whether the wait ended
+    in a start (an event) or was cut off (right-censored).
+
+    ``waiting`` [s] is ``start_moving``, the time from the trial start at which the bicycle
+    started moving, with ``crossed`` = 1; a trial in which it never started (a timeout, an
+    abort, an error) waited at least its ``duration`` and enters censored there
+    (``crossed`` = 0), never dropped. A trial with neither time cannot enter and is left out.
+    Columns: ``participant``, ``group``, ``trial``, ``outcome``, ``waiting`` [s], ``crossed``.
+    """
+    _require(frame, ("participant", "group", "trial", "outcome", *WAITING_COLUMNS))
+    start = pd.to_numeric(frame["start_moving"], errors="coerce").to_numpy(np.float64)
+    duration = pd.to_numeric(frame["duration"], errors="coerce").to_numpy(np.float64)
+    crossed = np.isfinite(start)
+    waiting = np.where(crossed, start, duration)
+    usable = _usable_waits(frame)
+    return pd.DataFrame({
+        "participant": frame["participant"].astype(str).to_numpy()[usable],
+        "group": _group_labels(frame).to_numpy()[usable],
+        "trial": frame["trial"].to_numpy()[usable],
+        "outcome": frame["outcome"].astype(str).to_numpy()[usable],
+        "waiting": waiting[usable],
+        "crossed": crossed[usable].astype(np.int64),
+    })
+
+
+def _kaplan_meier(waiting: pd.DataFrame) -> Any:
+    from lifelines import KaplanMeierFitter
+
+    fitter = KaplanMeierFitter(alpha=ALPHA)
+    fitter.fit(waiting["waiting"].to_numpy(np.float64), waiting["crossed"].to_numpy(np.int64))
+    return fitter
+
+
+def kaplan_meier_waiting(frame: pd.DataFrame) -> pd.DataFrame:
+    """Each group's Kaplan–Meier (1958) median wait at the kerb [s], with its 95 % interval.
+
+    The product-limit estimate ``S(t) = Π_{t_j ≤ t} (1 − d_j/n_j)`` of the share still
+    waiting at t, from :func:`waiting_times` (timeouts and aborts right-censored), by
+    ``lifelines.KaplanMeierFitter``; its pointwise 95 % band is the exponential Greenwood
+    (log(−log S)) interval, and the median's interval is where that band crosses 0.5
+    (``lifelines.utils.median_survival_times``; Brookmeyer and Crowley 1982). A median (or
+    an end of its interval) that the curve never reaches, because too many trials are
+    censored, is +∞ and said so in ``note``.
+
+    Columns: ``group``, ``n_trials``, ``n_crossed``, ``n_censored``, ``median``, ``ci_low``,
+    ``ci_high`` [s], ``note``.
+
+    Kaplan, E. L. and Meier, P. (1958). Nonparametric estimation from incomplete
+    observations. Journal of the American Statistical Association 53(282), 457–481.
+    Brookmeyer, R. and Crowley, J. (1982). A confidence interval for the median survival
+    time. Biometrics 38(1), 29–41.
+    """
+    from lifelines.utils import median_survival_times
+
+    table = waiting_times(frame)
+    rows = []
+    for group in sorted(_group_labels(frame).unique()):
+        part = table[table["group"] == group]
+        row: dict[str, Any] = {"group": str(group), "n_trials": len(part),
+                               "n_crossed": int(part["crossed"].sum()),
+                               "n_censored": int(len(part) - part["crossed"].sum()),
+                               "median": math.nan, "ci_low": math.nan, "ci_high": math.nan,
+                               "note": ""}
+        if row["n_crossed"] == 0:
+            row["note"] = _not_estimable("no trial of the group ended in a start")
+            rows.append(row)
+            continue
+        fitter = _kaplan_meier(part)
+        band = median_survival_times(fitter.confidence_interval_)
+        row.update(median=float(fitter.median_survival_time_),
+                   ci_low=float(band.iloc[0, 0]), ci_high=float(band.iloc[0, 1]))
+        if math.isinf(row["median"]) or math.isinf(row["ci_high"]):
+            row["note"] = ("too many waits censored: the curve does not fall to 0.5"
+                           if math.isinf(row["median"]) else
+                           "too many waits censored: the band does not fall to 0.5")
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["group", "n_trials", "n_crossed", "n_censored", "median",
+                                       "ci_low", "ci_high", "note"])
+
+
+def logrank_waiting(frame: pd.DataFrame) -> dict[str, Any]:
+    """The log-rank test (Mantel 1966) that every group's waiting-time distribution is the
+    same: ``{"statistic", "df", "p", "note"}`` (``lifelines.statistics.
+    multivariate_logrank_test``, χ² with groups − 1 degrees of freedom; timeouts and aborts
+    right-censored). NaN with a note when there is one group or no start.
+
+    Mantel, N. (1966). Evaluation of survival data and two new rank order statistics arising
+    in its consideration. Cancer Chemotherapy Reports 50(3), 163–170.
+    """
+    from lifelines.statistics import multivariate_logrank_test
+
+    table = waiting_times(frame)
+    groups = sorted(table["group"].unique())
+    result: dict[str, Any] = {"statistic": math.nan, "df": len(groups) - 1, "p": math.nan,
+                              "note": ""}
+    if len(groups) < 2:
+        result["note"] = _not_estimable("the log-rank test compares two or more groups")
+    elif table["crossed"].sum() == 0:
+        result["note"] = _not_estimable("no trial ended in a start")
+    else:
+        test = multivariate_logrank_test(table["waiting"], table["group"], table["crossed"])
+        result.update(statistic=float(test.test_statistic), p=float(test.p_value))
+    return result
+
+
+def cox_waiting(frame: pd.DataFrame, covariates: Sequence[str] = ()) -> pd.DataFrame:
+    """A Cox (1972) proportional-hazards model of the wait at the kerb, and its check.
+
+    The hazard of starting at t is ``h0(t)·exp(Σ β_k x_k)``: ``x`` is an indicator of each
+    group but the first (sorted; covariate ``group[<name>]``, its hazard ratio against the
+    first group) and each numeric column of ``covariates`` (per unit of it). Timeouts and
+    aborts enter right-censored (:func:`waiting_times`). Fitted by ``lifelines.CoxPHFitter``
+    (Efron's ties) with the participants as clusters (robust sandwich covariance, as a
+    participant's trials are alike); a hazard ratio above 1 means starting sooner.
+
+    The proportional-hazards assumption is checked per covariate by the test of Grambsch
+    and Therneau (1994) on the scaled Schoenfeld residuals against the rank of time
+    (``lifelines.statistics.proportional_hazard_test``): ``ph_p`` below 0.05 says the
+    covariate's effect changes with time, so its hazard ratio is an average.
+
+    Columns: ``covariate``, ``hazard_ratio``, ``ci_low``, ``ci_high`` (95 %), ``p`` (Wald),
+    ``ph_p`` and ``note``; a model that cannot be fitted gives one row, covariate ``""``,
+    with the reason in ``note``.
+
+    Cox, D. R. (1972). Regression models and life-tables. Journal of the Royal Statistical
+    Society B 34(2), 187–220.
+    Grambsch, P. M. and Therneau, T. M. (1994). Proportional hazards tests and diagnostics
+    based on weighted residuals. Biometrika 81(3), 515–526.
+    """
+    from lifelines import CoxPHFitter
+    from lifelines.exceptions import ConvergenceError
+    from lifelines.statistics import proportional_hazard_test
+
+    columns = ["covariate", "hazard_ratio", "ci_low", "ci_high", "p", "ph_p", "note"]
+    for name in covariates:
+        if name not in frame.columns:
+            raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
+                             field="covariate", value=name, has_value=True)
+    table = waiting_times(frame)
+    kept = frame.loc[frame.index[_usable_waits(frame)]]
+    data = pd.DataFrame({"waiting": table["waiting"].to_numpy(np.float64),
+                         "crossed": table["crossed"].to_numpy(np.int64),
+                         "participant": table["participant"].to_numpy()})
+    groups = sorted(table["group"].unique())
+    for group in groups[1:]:
+        data[f"group[{group}]"] = (table["group"].to_numpy() == group).astype(np.float64)
+    for name in covariates:
+        data[name] = pd.to_numeric(kept[name], errors="coerce").to_numpy(np.float64)
+    data = data.dropna()
+    names = [c for c in data.columns if c not in ("waiting", "crossed", "participant")]
+
+    def failed(reason: str) -> pd.DataFrame:
+        return pd.DataFrame([{"covariate": "", "hazard_ratio": math.nan, "ci_low": math.nan,
+                              "ci_high": math.nan, "p": math.nan, "ph_p": math.nan,
+                              "note": _not_estimable(reason)}], columns=columns)
+
+    if not names:
+        return failed("no covariate: one group and no other covariate given")
+    if data["crossed"].sum() < len(names) + 1:
+        return failed("too few trials ended in a start")
+    if any(data[name].nunique() < 2 for name in names):
+        return failed("a covariate does not vary")
+    fitter = CoxPHFitter(alpha=ALPHA)
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        try:
+            fitter.fit(data, duration_col="waiting", event_col="crossed",
+                       cluster_col="participant")
+            check = proportional_hazard_test(fitter, data,
+                                             time_transform="rank")
+        except (ConvergenceError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            return failed(f"the Cox fit failed ({reason})")
+    summary = fitter.summary
+    ph = check.summary["p"]
+    rows = [{"covariate": name, "hazard_ratio": float(summary.loc[name, "exp(coef)"]),
+             "ci_low": float(summary.loc[name, "exp(coef) lower 95%"]),
+             "ci_high": float(summary.loc[name, "exp(coef) upper 95%"]),
+             "p": float(summary.loc[name, "p"]), "ph_p": float(ph.loc[name]), "note": ""}
+            for name in names]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def _usable_waits(frame: pd.DataFrame) -> npt.NDArray[np.bool_]:
+    """Which trials have a wait: a start, or else a duration to censor it at."""
+    start = pd.to_numeric(frame["start_moving"], errors="coerce").to_numpy(np.float64)
+    duration = pd.to_numeric(frame["duration"], errors="coerce").to_numpy(np.float64)
+    waiting = np.where(np.isfinite(start), start, duration)
+    return np.asarray(np.isfinite(waiting) & (waiting >= 0.0))
+
+
+# --- Plumert's measures against the gap taken -------------------------------------------
+
+TIGHT_FIT = 1.0
+"""s; a crossing with less time to spare than this is a tight fit (Plumert, Kearney and
+Cremer 2004 count the crossings that left under a second)."""
+
+
+def accepted_gaps(frame: pd.DataFrame) -> FloatArray:
+    """s; each trial's accepted gap: the last gap judged when it was taken and has a size,
+    else NaN (none taken, or an open road)."""
+    _require(frame, ("gaps_judged", "gaps_accepted"))
+    taken = []
+    for gaps, flags in zip(frame["gaps_judged"], frame["gaps_accepted"], strict=True):
+        gap, accepted = _gaps(gaps), _flags(flags)
+        taken.append(float(gap[-1]) if len(gap) and accepted[-1] else math.nan)
+    return np.asarray(taken, dtype=np.float64)
+
+
+def measures_by_gap(frame: pd.DataFrame) -> pd.DataFrame:
+    """Time to spare and start delay [s] against the accepted gap [s]: a straight line per
+    group and measure, ``measure = a + b·gap``, by least squares over the trials with both
+    (``statsmodels.OLS``), with the participants as clusters (cluster-robust covariance,
+    as a participant's trials are alike). Plumert, Kearney and Cremer (2004) read the
+    children's smaller time to spare, at the same gaps, from such lines.
+
+    Columns: ``group``, ``measure``, ``n_trials``, ``n_participants``, ``intercept`` [s],
+    ``slope`` [s/s], ``slope_low``, ``slope_high`` (95 %), ``note``.
+
+    Plumert, J. M., Kearney, J. K. and Cremer, J. F. (2004). Children's perception of gap
+    affordances: bicycling across traffic-filled intersections in an immersive virtual
+    environment. Child Development 75(4), 1243–1253.
+    """
+    _require(frame, ("participant", "group", *MEASURES))
+    gap = accepted_gaps(frame)
+    labels = _group_labels(frame).to_numpy()
+    participants = frame["participant"].astype(str).to_numpy()
+    rows = []
+    for group in sorted(set(labels)):
+        for measure in MEASURES:
+            values = pd.to_numeric(frame[measure], errors="coerce").to_numpy(np.float64)
+            use = (labels == group) & np.isfinite(gap) & np.isfinite(values)
+            row: dict[str, Any] = {"group": str(group), "measure": measure,
+                                   "n_trials": int(use.sum()),
+                                   "n_participants": len(set(participants[use])),
+                                   "intercept": math.nan, "slope": math.nan,
+                                   "slope_low": math.nan, "slope_high": math.nan, "note": ""}
+            if row["n_participants"] < 2 or len(np.unique(gap[use])) < 2:
+                row["note"] = _not_estimable("a line needs two or more participants and two or "
+                                             "more accepted gap sizes")
+            else:
+                clusters = pd.factorize(participants[use])[0]
+                fit = sm.OLS(values[use], sm.add_constant(gap[use])).fit(
+                    cov_type="cluster", cov_kwds={"groups": clusters})
+                low, high = np.asarray(fit.conf_int(alpha=ALPHA))[1]
+                row.update(intercept=float(fit.params[0]), slope=float(fit.params[1]),
+                           slope_low=float(low), slope_high=float(high))
+            rows.append(row)
+    return pd.DataFrame(rows, columns=["group", "measure", "n_trials", "n_participants",
+                                       "intercept", "slope", "slope_low", "slope_high", "note"])
+
+
+def tight_fits(frame: pd.DataFrame, threshold: float = TIGHT_FIT) -> pd.DataFrame:
+    """Per group, the share of crossings with a time to spare below ``threshold`` [s]
+    (default :data:`TIGHT_FIT`), of the trials that have one, with its 95 % Wilson (1927)
+    interval. Columns: ``group``, ``threshold`` [s], ``n_trials``, ``n_tight``, ``share``,
+    ``ci_low``, ``ci_high`` [-], ``note``."""
+    _require(frame, ("group", "time_to_spare"))
+    if not (math.isfinite(threshold) and threshold > 0.0):
+        raise InputError("must be a positive number of seconds", field="threshold",
+                         value=threshold, has_value=True)
+    labels = _group_labels(frame)
+    spare = pd.to_numeric(frame["time_to_spare"], errors="coerce").to_numpy(np.float64)
+    rows = []
+    for group in sorted(labels.unique()):
+        values = spare[(labels == group).to_numpy() & np.isfinite(spare)]
+        n, k = len(values), int((values < threshold).sum())
+        row: dict[str, Any] = {"group": str(group), "threshold": threshold, "n_trials": n,
+                               "n_tight": k, "share": math.nan, "ci_low": math.nan,
+                               "ci_high": math.nan, "note": ""}
+        if n == 0:
+            row["note"] = _not_estimable("no trial of the group has a time to spare")
+        else:
+            low, high = _wilson(k, n)
+            row.update(share=k / n, ci_low=float(low), ci_high=float(high))
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["group", "threshold", "n_trials", "n_tight", "share",
+                                       "ci_low", "ci_high", "note"])
+
+
 # --- design power -----------------------------------------------------------------------
 
 def _difference_test(fit: _Fit) -> float:
@@ -797,6 +1192,98 @@ def power_by_resampling(frame: pd.DataFrame, counts: Sequence[int], replicates: 
                        "ci_low": float(low), "ci_high": float(high)})
     return pd.DataFrame(result, columns=["n_participants", "replicates", "n_failed", "n_detected",
                                          "detected_share", "ci_low", "ci_high"])
+
+
+# --- every estimate, machine-readably ----------------------------------------------------
+
+def _number(value: Any) -> float | None:
+    """A JSON number: None for NaN (JSON has none), the value otherwise (±∞ as ±1e308 would
+    lie, so an infinite bound is None too and its note says why)."""
+    number = float(value)
+    return number if math.isfinite(number) else None
+
+
+def _interval(estimate: Any, low: Any, high: Any, name: str = "estimate") -> dict[str, float | None]:
+    return {name: _number(estimate), "low": _number(low), "high": _number(high)}
+
+
+def estimates(frame: pd.DataFrame, seed: int = 0,
+              covariates: Sequence[str] = ()) -> dict[str, Any]:
+    """Every estimate of the analysis under stable keys (what ``bikesim analyze --json``
+    writes; every interval 95 %, every time in s, NaN and ±∞ as null):
+
+    - ``critical_gap.<method>.<group>.{estimate, low, high}`` for ``glmm``
+      (:func:`mixed_critical_gap`, credible interval), ``gee``
+      (:func:`logistic_critical_gap`), ``raff`` (:func:`raff_critical_gap`; no interval,
+      low and high null) and ``troutbeck`` (:func:`troutbeck_critical_gap`, the median);
+    - ``between_participant_sd.<group>.{estimate, low, high}`` (GLMM, credible interval);
+    - ``waiting.km_median.<group>.{estimate, low, high}`` (:func:`kaplan_meier_waiting`),
+      ``waiting.logrank_p`` (:func:`logrank_waiting`) and
+      ``waiting.cox.<covariate>.{hazard_ratio, low, high}`` (:func:`cox_waiting`);
+    - ``time_to_spare.<group>.{mean, low, high}`` (:func:`by_group_measures`);
+    - ``tight_fits.<group>.{share, low, high}`` (:func:`tight_fits`, below 1 s) and
+      ``collisions.<group>.{rate, low, high}`` (trials with a collision, Wilson interval);
+    - ``not_estimable``: ``{key: reason}`` for every estimate above that is null, and why.
+
+    A results table without ``start_moving`` and ``duration`` has no ``waiting`` numbers;
+    ``not_estimable["waiting"]`` says so.
+    """
+    notes: dict[str, str] = {}
+
+    def by_group(table: pd.DataFrame, key: str, columns: tuple[str, str, str],
+                 name: str = "estimate") -> dict[str, Any]:
+        values: dict[str, Any] = {}
+        for row in table.to_dict("records"):
+            group = str(row["group"])
+            estimate, low, high = (row.get(column, math.nan) for column in columns)
+            values[group] = _interval(estimate, low, high, name=name)
+            note = str(row.get("note") or "")
+            if note.startswith(NOT_ESTIMABLE) or values[group][name] is None:
+                notes[f"{key}.{group}"] = note or _not_estimable("no trials with the measure")
+        return values
+
+    mixed = mixed_critical_gap(frame, seed)
+    result: dict[str, Any] = {"critical_gap": {
+        "glmm": by_group(mixed, "critical_gap.glmm", ("median", "ci_low", "ci_high")),
+        "gee": by_group(logistic_critical_gap(frame), "critical_gap.gee",
+                        ("t_c", "ci_low", "ci_high")),
+        "raff": by_group(raff_critical_gap(frame), "critical_gap.raff",
+                         ("t_c", "no interval", "no interval")),
+        "troutbeck": by_group(troutbeck_critical_gap(frame), "critical_gap.troutbeck",
+                              ("median", "ci_low", "ci_high")),
+    }}
+    result["between_participant_sd"] = by_group(mixed, "between_participant_sd",
+                                                ("between_sd", "sd_low", "sd_high"))
+    missing = [column for column in WAITING_COLUMNS if column not in frame.columns]
+    if missing:
+        notes["waiting"] = _not_estimable(f"the results lack the column(s) {', '.join(missing)}")
+        result["waiting"] = {"km_median": {}, "logrank_p": None, "cox": {}}
+    else:
+        logrank = logrank_waiting(frame)
+        if logrank["note"]:
+            notes["waiting.logrank_p"] = logrank["note"]
+        cox: dict[str, Any] = {}
+        for row in cox_waiting(frame, covariates).to_dict("records"):
+            if row["note"]:
+                notes["waiting.cox"] = row["note"]
+                continue
+            cox[row["covariate"]] = _interval(row["hazard_ratio"], row["ci_low"], row["ci_high"],
+                                              name="hazard_ratio")
+        result["waiting"] = {
+            "km_median": by_group(kaplan_meier_waiting(frame), "waiting.km_median",
+                                  ("median", "ci_low", "ci_high")),
+            "logrank_p": _number(logrank["p"]), "cox": cox}
+    measures = by_group_measures(frame)
+    result["time_to_spare"] = by_group(measures, "time_to_spare",
+                                       ("time_to_spare_mean", "time_to_spare_ci_low",
+                                        "time_to_spare_ci_high"), name="mean")
+    result["tight_fits"] = by_group(tight_fits(frame), "tight_fits",
+                                    ("share", "ci_low", "ci_high"), name="share")
+    result["collisions"] = by_group(measures, "collisions",
+                                    ("collision_rate", "collision_ci_low", "collision_ci_high"),
+                                    name="rate")
+    result["not_estimable"] = notes
+    return result
 
 
 # --- plot and report --------------------------------------------------------------------

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import orjson
 import pandas as pd
 from rich.table import Table
 
@@ -16,7 +17,8 @@ from bikesim.study import analysis
 
 def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
                     power: str | None = None, replicates: int = 200, seed: int = 0,
-                    practice: bool = False) -> Iterator[Table | str]:
+                    practice: bool = False, json_path: Path | None = None,
+                    covariates: Sequence[str] = ()) -> Iterator[Table | str]:
     """What ``bikesim analyze`` prints, in order: a heading line, then the tables (and the
     plot's path when asked). Every option, and whether the table can answer it, is
     checked before anything is yielded: bad input prints nothing."""
@@ -39,6 +41,10 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
             raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
                              field="--by", value=by, has_value=True)
         frame = frame.assign(group=frame[by].astype(str))
+    for name in covariates:
+        if name not in frame.columns:
+            raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
+                             field="--covariate", value=name, has_value=True)
     groups = analysis.judgements(frame)["group"].nunique()
     if counts is not None and groups != 2:
         raise InputError(f"compares two groups; the results hold {groups} (by {by})",
@@ -54,6 +60,13 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
                  report["logistic_critical_gap"],
                  {"group": "group", "n_participants": "participants", "n_judgements": "judged",
                   "t_c": "t_c", "ci_low": "95 % low", "ci_high": "95 % high", "note": "note"})
+    mixed = analysis.mixed_critical_gap(frame, seed)
+    yield _table("critical gap, mixed-effects logistic regression (random intercept per "
+                 "participant; 95 % credible intervals of the variational posterior) [s]", mixed,
+                 {"group": "group", "n_participants": "participants", "median": "median",
+                  "ci_low": "95 % low", "ci_high": "95 % high", "between_sd": "SD between",
+                  "sd_low": "SD low", "sd_high": "SD high", "decision_noise": "noise",
+                  "note": "note"})
     yield _table("critical gap, Raff's method [s]", report["raff_critical_gap"],
                  {"group": "group", "t_c": "t_c", "n_accepted": "taken", "n_rejected": "let go",
                   "note": "note"})
@@ -70,9 +83,34 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
                   "start_delay_sd": "delay SD", "start_delay_ci_low": "delay low",
                   "start_delay_ci_high": "delay high", "collision_rate": "collision rate",
                   "collision_ci_low": "low", "collision_ci_high": "high"})
+    yield _table("time to spare and start delay against the accepted gap: measure = a + b·gap "
+                 "(participants as clusters)", analysis.measures_by_gap(frame),
+                 {"group": "group", "measure": "measure", "n_trials": "trials",
+                  "intercept": "a [s]", "slope": "b [s/s]", "slope_low": "b low",
+                  "slope_high": "b high", "note": "note"})
+    yield _table(f"tight fits: crossings with under {analysis.significant(analysis.TIGHT_FIT)} s "
+                 "to spare [95 % Wilson interval]", analysis.tight_fits(frame),
+                 {"group": "group", "n_trials": "trials", "n_tight": "tight", "share": "share",
+                  "ci_low": "low", "ci_high": "high", "note": "note"})
     outcomes = [c for c in measures.columns if c.startswith("outcome_")]
     yield _table("outcomes (trials)", measures,
                  {"group": "group", **{c: c.removeprefix("outcome_") for c in outcomes}})
+    if all(column in frame.columns for column in analysis.WAITING_COLUMNS):
+        yield _table("waiting at the kerb, Kaplan–Meier (timeouts and aborts censored) [s]",
+                     analysis.kaplan_meier_waiting(frame),
+                     {"group": "group", "n_trials": "trials", "n_censored": "censored",
+                      "median": "median", "ci_low": "95 % low", "ci_high": "95 % high",
+                      "note": "note"})
+        logrank = analysis.logrank_waiting(frame)
+        yield (f"log-rank test of equal waiting: chi2 {analysis.significant(logrank['statistic'])}"
+               f", df {logrank['df']}, p {analysis.significant(logrank['p'])} {logrank['note']}")
+        yield _table("waiting at the kerb, Cox model (participants as clusters; hazard ratio "
+                     "> 1: starts sooner)", analysis.cox_waiting(frame, covariates),
+                     {"covariate": "covariate", "hazard_ratio": "hazard ratio", "ci_low": "95 % low",
+                      "ci_high": "95 % high", "p": "p", "ph_p": "PH check p", "note": "note"})
+    if json_path is not None:
+        write_json(analysis.estimates(frame, seed, covariates), json_path)
+        yield f"estimates: {json_path}"
     if plot is not None:
         analysis.plot_acceptance(frame, plot)
         yield f"plot: {plot}"
@@ -82,6 +120,18 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
                      "of these participants per count)", table,
                      {"n_participants": "participants per group", "detected_share": "detected",
                       "ci_low": "low", "ci_high": "high", "n_failed": "fits failed"})
+
+
+def write_json(estimates: dict[str, Any], path: Path) -> None:
+    """Write ``estimates`` to ``path`` as indented JSON, whole or not at all (a temporary
+    file beside it, renamed into place)."""
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        partial.write_bytes(orjson.dumps(estimates, option=orjson.OPT_INDENT_2))
+        partial.replace(path)
+    except OSError as exc:
+        partial.unlink(missing_ok=True)
+        raise InputError(f"cannot write the estimates ({exc.strerror or exc})", file=path) from None
 
 
 def _counts(text: str) -> list[int]:

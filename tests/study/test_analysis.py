@@ -443,3 +443,170 @@ def test_power_needs_exactly_two_groups(pilot: pd.DataFrame) -> None:
         power_by_resampling(pd.concat([pilot, third]), [10], replicates=2, seed=0)
     assert "exactly two groups, not 3" in str(caught.value)
     assert "\n" not in str(caught.value)
+
+
+# --- the mixed model, the waits and --json -----------------------------------------------
+
+def with_waits(frame: pd.DataFrame, seed: int = 2) -> pd.DataFrame:
+    """``frame`` with a wait at the kerb per trial: group B waits twice as long on average
+    (exponential waits of mean 4 s and 8 s); a trial that took no gap timed out at 30 s."""
+    rng = np.random.default_rng(seed)
+    went = frame["gaps_accepted"].map(lambda flags: bool(flags[-1]))
+    mean = np.where(frame["group"] == "B", 8.0, 4.0)
+    return frame.assign(start_moving=np.where(went, rng.exponential(mean), math.nan),
+                        duration=np.where(went, 40.0, 30.0))
+
+
+def product_limit_median(waiting: np.ndarray, crossed: np.ndarray) -> float:
+    """s; the Kaplan–Meier median from its definition: the first event time t at which
+    S(t) = Π (1 − d_j/n_j) falls to 0.5 or below (n_j at risk, d_j starting at t_j)."""
+    survival = 1.0
+    for t in np.unique(waiting[crossed == 1]):
+        survival *= 1.0 - np.sum((waiting == t) & (crossed == 1)) / np.sum(waiting >= t)
+        if survival <= 0.5:
+            return float(t)
+    return math.inf
+
+
+def test_timeouts_enter_the_waiting_models_censored_not_dropped(pilot: pd.DataFrame) -> None:
+    """Turning every third crossing of group A into a timeout at 12 s keeps every trial,
+    counts exactly those (and the pilot's own timeouts) as censored, and gives the
+    product-limit median of the censored data, which is not the median with them dropped."""
+    frame = with_waits(pilot)
+    crossings = frame.index[(frame["group"] == "A") & frame["start_moving"].notna()]
+    turned = crossings[::3]
+    censored = frame.copy()
+    censored.loc[turned, "start_moving"] = math.nan
+    censored.loc[turned, "outcome"] = "timeout"
+    censored.loc[turned, "duration"] = 12.0
+    waits = analysis.waiting_times(censored)
+    assert len(waits) == len(frame)
+    a = waits[waits["group"] == "A"]
+    assert int((a["crossed"] == 0).sum()) == len(turned) + int(
+        frame.loc[frame["group"] == "A", "start_moving"].isna().sum())
+    assert np.all(a.loc[a["outcome"] == "timeout", "crossed"] == 0)
+    km = by_group(analysis.kaplan_meier_waiting(censored))["A"]
+    assert km["n_trials"] == int((frame["group"] == "A").sum())
+    assert km["n_censored"] == int((a["crossed"] == 0).sum())
+    expected = product_limit_median(a["waiting"].to_numpy(), a["crossed"].to_numpy())
+    assert km["median"] == pytest.approx(expected, abs=1e-12)
+    kept = a[a["crossed"] == 1]
+    dropped = product_limit_median(kept["waiting"].to_numpy(), kept["crossed"].to_numpy())
+    assert dropped != expected
+    assert km["ci_low"] <= km["median"] <= km["ci_high"]
+
+
+def test_the_cox_model_sees_the_slower_group(pilot: pd.DataFrame) -> None:
+    """Group B's waits are exponential with half the rate of A's: its hazard ratio is
+    0.5 within its 95 % interval, and the proportional-hazards check has a p-value."""
+    cox = analysis.cox_waiting(with_waits(pilot)).set_index("covariate")
+    row = cox.loc["group[B]"]
+    assert row["ci_low"] <= 0.5 <= row["ci_high"], row.to_dict()
+    assert 0.0 <= row["ph_p"] <= 1.0
+    assert analysis.logrank_waiting(with_waits(pilot))["p"] < 0.05
+
+
+def test_the_mixed_model_recovers_the_pilots_medians(pilot: pd.DataFrame) -> None:
+    """The pilot's riders decide with the logistic scale SCALE: the GLMM's medians cover
+    TRUTH and its decision noise is SCALE within 20 %."""
+    mixed = by_group(analysis.mixed_critical_gap(pilot))
+    for group, truth in TRUTH.items():
+        assert mixed[group]["ci_low"] <= truth <= mixed[group]["ci_high"], mixed[group].to_dict()
+        assert abs(mixed[group]["decision_noise"] / SCALE - 1.0) < 0.2
+        assert mixed[group]["sd_low"] < mixed[group]["between_sd"] < mixed[group]["sd_high"]
+
+
+def test_a_single_participant_has_no_spread_between_participants() -> None:
+    frame = simulate({"A": 3.0}, participants=1, trials=40)
+    row = by_group(analysis.mixed_critical_gap(frame))["A"]
+    assert math.isnan(row["median"]) and row["note"].startswith("not estimable: ")
+
+
+def test_analyze_writes_every_estimate_under_its_stable_key(pilot: pd.DataFrame,
+                                                            tmp_path: Path) -> None:
+    """``bikesim analyze --json`` writes each key the docs list, with the numbers the
+    analysis functions give."""
+    import orjson
+
+    from tests.conftest import run_cli
+
+    frame = with_waits(pilot)
+    results, out = tmp_path / "results.parquet", tmp_path / "estimates.json"
+    frame.to_parquet(results)
+    done = run_cli("analyze", results, "--json", out)
+    assert done.returncode == 0, done.stderr
+    written = orjson.loads(out.read_bytes())
+    groups = sorted(TRUTH)
+    for method in ("glmm", "gee", "raff", "troutbeck"):
+        for group in groups:
+            assert set(written["critical_gap"][method][group]) == {"estimate", "low", "high"}
+    for group in groups:
+        assert set(written["between_participant_sd"][group]) == {"estimate", "low", "high"}
+        assert set(written["waiting"]["km_median"][group]) == {"estimate", "low", "high"}
+        assert set(written["time_to_spare"][group]) == {"mean", "low", "high"}
+    assert set(written["waiting"]["cox"]["group[B]"]) == {"hazard_ratio", "low", "high"}
+    assert 0.0 <= written["waiting"]["logrank_p"] < 0.05
+    gee = by_group(logistic_critical_gap(frame))
+    mixed = by_group(analysis.mixed_critical_gap(frame))
+    km = by_group(analysis.kaplan_meier_waiting(frame))
+    spare = by_group(by_group_measures(frame))
+    for group in groups:
+        assert written["critical_gap"]["gee"][group]["estimate"] == gee[group]["t_c"]
+        assert written["critical_gap"]["glmm"][group]["low"] == mixed[group]["ci_low"]
+        assert written["between_participant_sd"][group]["estimate"] == mixed[group]["between_sd"]
+        assert written["waiting"]["km_median"][group]["estimate"] == km[group]["median"]
+        assert written["time_to_spare"][group]["mean"] == spare[group]["time_to_spare_mean"]
+        assert written["critical_gap"]["raff"][group]["low"] is None
+    assert written["not_estimable"] == {}
+
+
+@pytest.mark.parametrize(("args", "expected"), [
+    (["--by", "colour"], "--by"),
+    (["--covariate", "colour"], "--covariate"),
+])
+def test_analyze_refuses_an_unknown_column_in_one_line(pilot: pd.DataFrame, tmp_path: Path,
+                                                       args: list[str], expected: str) -> None:
+    from tests.conftest import run_cli
+
+    results = tmp_path / "results.parquet"
+    with_waits(pilot).to_parquet(results)
+    done = run_cli("analyze", results, *args, "--json", tmp_path / "out.json")
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0] and "colour" in lines[0], done.stderr
+    assert not (tmp_path / "out.json").exists()
+
+
+def test_results_without_the_waits_say_so_in_the_json(pilot: pd.DataFrame) -> None:
+    written = analysis.estimates(pilot)
+    assert written["waiting"] == {"km_median": {}, "logrank_p": None, "cox": {}}
+    assert "start_moving" in written["not_estimable"]["waiting"]
+
+
+def test_time_to_spare_rises_with_the_accepted_gap_and_start_delay_does_not(
+        pilot: pd.DataFrame) -> None:
+    """The pilot's time to spare is the gap taken − 2 s plus noise, its start delay does
+    not depend on the gap: slopes 1 and 0, each inside its 95 % interval."""
+    lines = analysis.measures_by_gap(pilot).set_index(["group", "measure"])
+    for group in TRUTH:
+        spare, delay = lines.loc[(group, "time_to_spare")], lines.loc[(group, "start_delay")]
+        assert spare["slope_low"] <= 1.0 <= spare["slope_high"], spare.to_dict()
+        assert spare["intercept"] == pytest.approx(-2.0, abs=0.3)
+        assert delay["slope_low"] <= 0.0 <= delay["slope_high"], delay.to_dict()
+
+
+def test_tight_fits_are_a_share_with_its_wilson_interval(pilot: pd.DataFrame) -> None:
+    """The share of crossings under 1 s to spare, and the Wilson (1927) interval computed
+    here from its formula."""
+    table = by_group(analysis.tight_fits(pilot))
+    z = stats.norm.ppf(0.975)
+    for group in TRUTH:
+        spare = pilot.loc[pilot["group"] == group, "time_to_spare"].dropna().to_numpy()
+        n, k = len(spare), int((spare < 1.0).sum())
+        p = k / n
+        middle = (p + z**2 / (2 * n)) / (1 + z**2 / n)
+        half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
+        row = table[group]
+        assert (row["n_trials"], row["n_tight"]) == (n, k)
+        assert row["ci_low"] == pytest.approx(middle - half, abs=1e-12)
+        assert row["ci_high"] == pytest.approx(middle + half, abs=1e-12)
