@@ -19,7 +19,7 @@ from bikesim.cli.common import guarded, options, stderr, stdout
 from bikesim.cli.review import review
 from bikesim.cli.rig import rig_app
 from bikesim.cli.run import run, virtual_rig
-from bikesim.cli.study import analyze, batch
+from bikesim.cli.study import analyze, batch, report
 from bikesim.cli.vehicle import vehicle_app
 from bikesim.cli.view import view
 from bikesim.foundation.outputs import check_output_folder
@@ -102,6 +102,7 @@ app.command()(run)
 app.command("virtual-rig")(virtual_rig)
 app.command()(batch)
 app.command()(analyze)
+app.command()(report)
 app.command()(recover)
 app.command()(schema)
 app.command()(review)

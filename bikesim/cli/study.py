@@ -140,3 +140,25 @@ def _analyze(path: Path, plot: Path | None, by: str, power: str | None, replicat
                                 seed=seed, practice=practice, json_path=json_file,
                                 covariates=covariates):
         stdout.print(item)
+
+
+def report(
+    results: Annotated[Path, typer.Argument(
+        help="A batch folder or its results.parquet, or the table of `bikesim review DIR --parquet`.")],
+    out: Annotated[Path, typer.Option(help="The HTML file to write.")],
+    seed: Annotated[int, typer.Option(help="Seed of the mixed model's credible intervals.")] = 0,
+    practice: Annotated[bool, typer.Option(
+        "--practice", help="Include practice trials (left out by default).")] = False,
+    covariate: Annotated[list[str] | None, typer.Option(
+        help="A numeric column of the results to add to the Cox model of waiting (repeatable).")
+    ] = None,
+) -> None:
+    """One self-contained HTML file with the analysis: figures, tables, methods with their
+    citations, the experiment as resolved, versions, seed and what could not be estimated."""
+    guarded(lambda: _report(results, out, seed, practice, covariate or []))
+
+
+def _report(results: Path, out: Path, seed: int, practice: bool, covariates: list[str]) -> None:
+    from bikesim.study.html_report import write_report
+
+    stdout.print(f"report: {write_report(results, out, seed=seed, practice=practice, covariates=covariates)}")

@@ -205,7 +205,7 @@ def _require(frame: pd.DataFrame, columns: Sequence[str]) -> None:
         raise InputError(f"lacks the column(s) {', '.join(missing)}", file="results")
 
 
-def _group_labels(frame: pd.DataFrame) -> pd.Series[str]:
+def group_labels(frame: pd.DataFrame) -> pd.Series[str]:
     """``group`` as strings, :data:`ALL_GROUPS` where it is missing."""
     group = frame["group"].astype(object)
     return group.where(group.notna(), ALL_GROUPS).astype(str)
@@ -233,7 +233,7 @@ def judgements(frame: pd.DataFrame) -> pd.DataFrame:
     sized = np.isfinite(gap)
     return pd.DataFrame({
         "participant": frame["participant"].astype(str).to_numpy()[rows][sized],
-        "group": _group_labels(frame).to_numpy()[rows][sized],
+        "group": group_labels(frame).to_numpy()[rows][sized],
         "trial": frame["trial"].to_numpy()[rows][sized],
         "gap": gap[sized],
         "accepted": np.concatenate([np.empty(0, np.bool_), *flags]).astype(np.int64)[sized],
@@ -412,7 +412,7 @@ def _by_group(frame: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     trials judged a gap has an empty table."""
     table = judgements(frame)
     return [(str(group), table[table["group"] == group])
-            for group in sorted(_group_labels(frame).unique())]
+            for group in sorted(group_labels(frame).unique())]
 
 
 def _logistic_fits(frame: pd.DataFrame, equal_weights: bool) -> list[_Logistic]:
@@ -757,7 +757,7 @@ def troutbeck_critical_gap(frame: pd.DataFrame) -> pd.DataFrame:
     Physical Infrastructure Centre, QUT, Research Report 92-5.
     """
     _require(frame, ("group", "gaps_judged", "gaps_accepted"))
-    labels = _group_labels(frame)
+    labels = group_labels(frame)
     rows = [{"group": str(group), **_troutbeck(frame[labels == group])}
             for group in sorted(labels.unique())]
     return pd.DataFrame(rows, columns=["group", "median", "mean", "mu", "sigma", "ci_low",
@@ -793,7 +793,7 @@ def by_group_measures(frame: pd.DataFrame) -> pd.DataFrame:
     for each of :data:`OUTCOMES` and any other outcome in the frame.
     """
     _require(frame, ("participant", "group", "outcome", *MEASURES, "collisions"))
-    labels = _group_labels(frame)
+    labels = group_labels(frame)
     outcomes = [*OUTCOMES, *sorted(set(frame["outcome"].astype(str)) - set(OUTCOMES))]
     rows = []
     for group in sorted(labels.unique()):
@@ -840,7 +840,7 @@ def waiting_times(frame: pd.DataFrame) -> pd.DataFrame:
     usable = _usable_waits(frame)
     return pd.DataFrame({
         "participant": frame["participant"].astype(str).to_numpy()[usable],
-        "group": _group_labels(frame).to_numpy()[usable],
+        "group": group_labels(frame).to_numpy()[usable],
         "trial": frame["trial"].to_numpy()[usable],
         "outcome": frame["outcome"].astype(str).to_numpy()[usable],
         "waiting": waiting[usable],
@@ -848,7 +848,8 @@ def waiting_times(frame: pd.DataFrame) -> pd.DataFrame:
     })
 
 
-def _kaplan_meier(waiting: pd.DataFrame) -> Any:
+def kaplan_meier_fitter(waiting: pd.DataFrame) -> Any:
+    """The fitted ``lifelines.KaplanMeierFitter`` (95 % band) of rows of :func:`waiting_times`."""
     from lifelines import KaplanMeierFitter
 
     fitter = KaplanMeierFitter(alpha=ALPHA)
@@ -879,7 +880,7 @@ def kaplan_meier_waiting(frame: pd.DataFrame) -> pd.DataFrame:
 
     table = waiting_times(frame)
     rows = []
-    for group in sorted(_group_labels(frame).unique()):
+    for group in sorted(group_labels(frame).unique()):
         part = table[table["group"] == group]
         row: dict[str, Any] = {"group": str(group), "n_trials": len(part),
                                "n_crossed": int(part["crossed"].sum()),
@@ -890,7 +891,7 @@ def kaplan_meier_waiting(frame: pd.DataFrame) -> pd.DataFrame:
             row["note"] = _not_estimable("no trial of the group ended in a start")
             rows.append(row)
             continue
-        fitter = _kaplan_meier(part)
+        fitter = kaplan_meier_fitter(part)
         band = median_survival_times(fitter.confidence_interval_)
         row.update(median=float(fitter.median_survival_time_),
                    ci_low=float(band.iloc[0, 0]), ci_high=float(band.iloc[0, 1]))
@@ -1048,7 +1049,7 @@ def measures_by_gap(frame: pd.DataFrame) -> pd.DataFrame:
     """
     _require(frame, ("participant", "group", *MEASURES))
     gap = accepted_gaps(frame)
-    labels = _group_labels(frame).to_numpy()
+    labels = group_labels(frame).to_numpy()
     participants = frame["participant"].astype(str).to_numpy()
     rows = []
     for group in sorted(set(labels)):
@@ -1084,7 +1085,7 @@ def tight_fits(frame: pd.DataFrame, threshold: float = TIGHT_FIT) -> pd.DataFram
     if not (math.isfinite(threshold) and threshold > 0.0):
         raise InputError("must be a positive number of seconds", field="threshold",
                          value=threshold, has_value=True)
-    labels = _group_labels(frame)
+    labels = group_labels(frame)
     spare = pd.to_numeric(frame["time_to_spare"], errors="coerce").to_numpy(np.float64)
     rows = []
     for group in sorted(labels.unique()):

@@ -27,15 +27,8 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
         from bikesim.foundation.outputs import check_plot_path
 
         check_plot_path(plot)
-    frame = analysis.read_results(path)
-    left_out = ""
-    if not practice and "block_kind" in frame.columns:
-        test = frame[frame["block_kind"] != "practice"]
-        if len(test) < len(frame):
-            left_out = f" ({len(frame) - len(test)} practice trials left out)"
-        if len(test) == 0:
-            raise InputError("holds practice trials only; give --practice to analyse them", file=path)
-        frame = test
+    frame, left_out = analysed_trials(analysis.read_results(path), path, practice)
+    left_out = f" ({left_out})" if left_out else ""
     if by != "group":
         if by not in frame.columns:
             raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
@@ -120,6 +113,18 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
                      "of these participants per count)", table,
                      {"n_participants": "participants per group", "detected_share": "detected",
                       "ci_low": "low", "ci_high": "high", "n_failed": "fits failed"})
+
+
+def analysed_trials(frame: pd.DataFrame, path: Path, practice: bool) -> tuple[pd.DataFrame, str]:
+    """The trials to analyse, without practice trials unless ``practice``, and a phrase
+    saying how many were left out ("" when none were)."""
+    if practice or "block_kind" not in frame.columns:
+        return frame, ""
+    test = frame[frame["block_kind"] != "practice"]
+    if len(test) == 0:
+        raise InputError("holds practice trials only; give --practice to analyse them", file=path)
+    return test, (f"{len(frame) - len(test)} practice trials left out" if len(test) < len(frame)
+                  else "")
 
 
 def write_json(estimates: dict[str, Any], path: Path) -> None:
