@@ -1208,8 +1208,8 @@ def _interval(estimate: Any, low: Any, high: Any, name: str = "estimate") -> dic
     return {name: _number(estimate), "low": _number(low), "high": _number(high)}
 
 
-def estimates(frame: pd.DataFrame, seed: int = 0,
-              covariates: Sequence[str] = ()) -> dict[str, Any]:
+def estimates(frame: pd.DataFrame, seed: int = 0, covariates: Sequence[str] = (),
+              mixed: pd.DataFrame | None = None) -> dict[str, Any]:
     """Every estimate of the analysis under stable keys (what ``bikesim analyze --json``
     writes; every interval 95 %, every time in s, NaN and ±∞ as null):
 
@@ -1227,7 +1227,8 @@ def estimates(frame: pd.DataFrame, seed: int = 0,
     - ``not_estimable``: ``{key: reason}`` for every estimate above that is null, and why.
 
     A results table without ``start_moving`` and ``duration`` has no ``waiting`` numbers;
-    ``not_estimable["waiting"]`` says so.
+    ``not_estimable["waiting"]`` says so. ``mixed``, when given, is
+    ``mixed_critical_gap(frame, seed)`` computed already (the slowest of the fits).
     """
     notes: dict[str, str] = {}
 
@@ -1243,7 +1244,8 @@ def estimates(frame: pd.DataFrame, seed: int = 0,
                 notes[f"{key}.{group}"] = note or _not_estimable("no trials with the measure")
         return values
 
-    mixed = mixed_critical_gap(frame, seed)
+    if mixed is None:
+        mixed = mixed_critical_gap(frame, seed)
     result: dict[str, Any] = {"critical_gap": {
         "glmm": by_group(mixed, "critical_gap.glmm", ("median", "ci_low", "ci_high")),
         "gee": by_group(logistic_critical_gap(frame), "critical_gap.gee",

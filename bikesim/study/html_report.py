@@ -307,7 +307,8 @@ def _not_estimable(estimates: dict[str, Any], frame: pd.DataFrame) -> list[tuple
 def render(study: Study, seed: int = 0, covariates: Sequence[str] = ()) -> str:
     """The report of ``study`` as one HTML document (``seed`` draws the GLMM's intervals)."""
     frame = study.frame
-    estimates = analysis.estimates(frame, seed, covariates)
+    mixed = analysis.mixed_critical_gap(frame, seed)
+    estimates = analysis.estimates(frame, seed, covariates, mixed)
     report = analysis.analysis_report(frame)
     has_waits = all(column in frame.columns for column in analysis.WAITING_COLUMNS)
     parts: list[str] = []
@@ -353,7 +354,7 @@ def render(study: Study, seed: int = 0, covariates: Sequence[str] = ()) -> str:
 
     parts.append('<h2 id="tables">Tables</h2>')
     parts.append(_table("Critical gap, mixed-effects logistic regression [s] (95 % credible "
-                        "intervals)", analysis.mixed_critical_gap(frame, seed),
+                        "intervals)", mixed,
                         {"group": "group", "n_participants": "participants", "median": "median",
                          "ci_low": "low", "ci_high": "high", "between_sd": "SD between",
                          "sd_low": "SD low", "sd_high": "SD high",

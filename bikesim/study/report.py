@@ -102,7 +102,7 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
                      {"covariate": "covariate", "hazard_ratio": "hazard ratio", "ci_low": "95 % low",
                       "ci_high": "95 % high", "p": "p", "ph_p": "PH check p", "note": "note"})
     if json_path is not None:
-        write_json(analysis.estimates(frame, seed, covariates), json_path)
+        write_json(analysis.estimates(frame, seed, covariates, mixed), json_path)
         yield f"estimates: {json_path}"
     if plot is not None:
         analysis.plot_acceptance(frame, plot)

@@ -522,15 +522,14 @@ def test_a_single_participant_has_no_spread_between_participants() -> None:
     assert math.isnan(row["median"]) and row["note"].startswith("not estimable: ")
 
 
-def test_analyze_writes_every_estimate_under_its_stable_key(pilot: pd.DataFrame,
-                                                            tmp_path: Path) -> None:
+def test_analyze_writes_every_estimate_under_its_stable_key(tmp_path: Path) -> None:
     """``bikesim analyze --json`` writes each key the docs list, with the numbers the
     analysis functions give."""
     import orjson
 
     from tests.conftest import run_cli
 
-    frame = with_waits(pilot)
+    frame = with_waits(simulate(TRUTH, participants=30))
     results, out = tmp_path / "results.parquet", tmp_path / "estimates.json"
     frame.to_parquet(results)
     done = run_cli("analyze", results, "--json", out)
