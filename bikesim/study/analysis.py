@@ -963,7 +963,7 @@ def cox_waiting(frame: pd.DataFrame, covariates: Sequence[str] = ()) -> pd.DataF
             raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
                              field="covariate", value=name, has_value=True)
     table = waiting_times(frame)
-    kept = frame.loc[frame.index[_usable_waits(frame)]]
+    kept = frame[_usable_waits(frame)]  # the rows of `table`, in its order
     data = pd.DataFrame({"waiting": table["waiting"].to_numpy(np.float64),
                          "crossed": table["crossed"].to_numpy(np.int64),
                          "participant": table["participant"].to_numpy()})
