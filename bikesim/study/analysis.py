@@ -863,8 +863,10 @@ def kaplan_meier_waiting(frame: pd.DataFrame) -> pd.DataFrame:
     The product-limit estimate ``S(t) = Π_{t_j ≤ t} (1 − d_j/n_j)`` of the share still
     waiting at t, from :func:`waiting_times` (timeouts and aborts right-censored), by
     ``lifelines.KaplanMeierFitter``; its pointwise 95 % band is the exponential Greenwood
-    (log(−log S)) interval, and the median's interval is where that band crosses 0.5
-    (``lifelines.utils.median_survival_times``; Brookmeyer and Crowley 1982). A median (or
+    (log(−log S)) interval, and the median's interval is where that band's ends fall to 0.5
+    (Brookmeyer and Crowley 1982). The median is the first time at which S falls to 0.5
+    or below, found here rather than by lifelines, whose S, a product computed through
+    logarithms, can stay a rounding error above 0.5 where it is exactly 0.5. A median (or
     an end of its interval) that the curve never reaches, because too many trials are
     censored, is +∞ and said so in ``note``.
 
@@ -876,8 +878,6 @@ def kaplan_meier_waiting(frame: pd.DataFrame) -> pd.DataFrame:
     Brookmeyer, R. and Crowley, J. (1982). A confidence interval for the median survival
     time. Biometrics 38(1), 29–41.
     """
-    from lifelines.utils import median_survival_times
-
     table = waiting_times(frame)
     rows = []
     for group in sorted(group_labels(frame).unique()):
@@ -892,9 +892,9 @@ def kaplan_meier_waiting(frame: pd.DataFrame) -> pd.DataFrame:
             rows.append(row)
             continue
         fitter = kaplan_meier_fitter(part)
-        band = median_survival_times(fitter.confidence_interval_)
-        row.update(median=float(fitter.median_survival_time_),
-                   ci_low=float(band.iloc[0, 0]), ci_high=float(band.iloc[0, 1]))
+        band = fitter.confidence_interval_
+        row.update(median=_half_reached(fitter.survival_function_.iloc[:, 0]),
+                   ci_low=_half_reached(band.iloc[:, 0]), ci_high=_half_reached(band.iloc[:, 1]))
         if math.isinf(row["median"]) or math.isinf(row["ci_high"]):
             row["note"] = ("too many waits censored: the curve does not fall to 0.5"
                            if math.isinf(row["median"]) else
@@ -902,6 +902,13 @@ def kaplan_meier_waiting(frame: pd.DataFrame) -> pd.DataFrame:
         rows.append(row)
     return pd.DataFrame(rows, columns=["group", "n_trials", "n_crossed", "n_censored", "median",
                                        "ci_low", "ci_high", "note"])
+
+
+def _half_reached(curve: pd.Series[float]) -> float:
+    """s; the first time of a step curve (indexed by time) at which it is at most 0.5, up to
+    a rounding error of 1e-9; +∞ when it never falls so far."""
+    reached = curve.to_numpy(np.float64) <= 0.5 + 1e-9
+    return float(curve.index[int(np.argmax(reached))]) if reached.any() else math.inf
 
 
 def logrank_waiting(frame: pd.DataFrame) -> dict[str, Any]:

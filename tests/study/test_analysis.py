@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import stats
 
 from bikesim.errors import InputError
@@ -609,3 +611,25 @@ def test_tight_fits_are_a_share_with_its_wilson_interval(pilot: pd.DataFrame) ->
         assert (row["n_trials"], row["n_tight"]) == (n, k)
         assert row["ci_low"] == pytest.approx(middle - half, abs=1e-12)
         assert row["ci_high"] == pytest.approx(middle + half, abs=1e-12)
+
+
+@given(st.lists(st.tuples(st.integers(1, 400), st.booleans()), min_size=1, max_size=60))
+@settings(max_examples=40, deadline=None)
+def test_the_kaplan_meier_median_is_the_product_limit_one(waits: list[tuple[int, bool]]) -> None:
+    """For any waits (in 0.1 s steps, ties allowed) and any of them cut off by a timeout,
+    every trial is kept, the censored ones are counted, and the median is the product-limit
+    median of the definition."""
+    frame = pd.DataFrame([{"participant": f"p{i}", "group": "g", "trial": 0,
+                           "outcome": "cleared" if crossed else "timeout",
+                           "start_moving": tenths / 10.0 if crossed else math.nan,
+                           "duration": tenths / 10.0 + (5.0 if crossed else 0.0)}
+                          for i, (tenths, crossed) in enumerate(waits)])
+    row = by_group(analysis.kaplan_meier_waiting(frame))["g"]
+    assert row["n_trials"] == len(waits)
+    assert row["n_censored"] == sum(not crossed for _, crossed in waits)
+    table = analysis.waiting_times(frame)
+    expected = product_limit_median(table["waiting"].to_numpy(), table["crossed"].to_numpy())
+    if row["n_crossed"] == 0:
+        assert math.isnan(row["median"]) and row["note"].startswith("not estimable")
+    else:
+        assert row["median"] == expected, (row.to_dict(), expected)
