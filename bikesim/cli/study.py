@@ -119,16 +119,46 @@ def analyze(
     seed: Annotated[int, typer.Option(help="Seed of the --power resampling.")] = 0,
     practice: Annotated[bool, typer.Option(
         "--practice", help="Include practice trials (left out by default).")] = False,
+    json_file: Annotated[Path | None, typer.Option(
+        "--json", help="Write every estimate, under stable keys, to this JSON file.")] = None,
+    covariate: Annotated[list[str] | None, typer.Option(
+        help="A numeric column of the results to add to the Cox model of waiting (repeatable).")
+    ] = None,
 ) -> None:
-    """Gap acceptance by group: acceptance curves, critical gaps (logistic, Raff, Troutbeck),
-    time to spare, start delay and collisions, with 95 % intervals."""
-    guarded(lambda: _analyze(results, plot, by, power, replicates, seed, practice))
+    """Gap acceptance by group: acceptance curves, critical gaps (mixed-effects logistic,
+    GEE, Raff, Troutbeck), time to spare, start delay, collisions and the wait at the kerb
+    (Kaplan–Meier, log-rank, Cox), with 95 % intervals."""
+    guarded(lambda: _analyze(results, plot, by, power, replicates, seed, practice, json_file,
+                             covariate or []))
 
 
 def _analyze(path: Path, plot: Path | None, by: str, power: str | None, replicates: int,
-             seed: int, practice: bool) -> None:
+             seed: int, practice: bool, json_file: Path | None, covariates: list[str]) -> None:
     from bikesim.study.report import analysis_tables
 
     for item in analysis_tables(path, plot=plot, by=by, power=power, replicates=replicates,
-                                seed=seed, practice=practice):
+                                seed=seed, practice=practice, json_path=json_file,
+                                covariates=covariates):
         stdout.print(item)
+
+
+def report(
+    results: Annotated[Path, typer.Argument(
+        help="A batch folder or its results.parquet, or the table of `bikesim review DIR --parquet`.")],
+    out: Annotated[Path, typer.Option(help="The HTML file to write.")],
+    seed: Annotated[int, typer.Option(help="Seed of the mixed model's credible intervals.")] = 0,
+    practice: Annotated[bool, typer.Option(
+        "--practice", help="Include practice trials (left out by default).")] = False,
+    covariate: Annotated[list[str] | None, typer.Option(
+        help="A numeric column of the results to add to the Cox model of waiting (repeatable).")
+    ] = None,
+) -> None:
+    """One self-contained HTML file with the analysis: figures, tables, methods with their
+    citations, the experiment as resolved, versions, seed and what could not be estimated."""
+    guarded(lambda: _report(results, out, seed, practice, covariate or []))
+
+
+def _report(results: Path, out: Path, seed: int, practice: bool, covariates: list[str]) -> None:
+    from bikesim.study.html_report import write_report
+
+    stdout.print(f"report: {write_report(results, out, seed=seed, practice=practice, covariates=covariates)}")
