@@ -75,7 +75,8 @@ def test_the_trials_table_exports_the_summaries_values(runs: Path, tmp_path: Pat
     csv, parquet = tmp_path / "trials.csv", tmp_path / "trials.parquet"
     done = run_cli("review", runs, "--csv", csv, "--parquet", parquet, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    for table in (pd.read_csv(csv), pd.read_parquet(parquet)):
+    # round_trip: pandas' default float parser may miss the last bit of a written float.
+    for table in (pd.read_csv(csv, float_precision="round_trip"), pd.read_parquet(parquet)):
         assert len(table) == 6
         assert list(zip(table["participant"], table["trial"], strict=True)) == [
             (p, t) for p in ("P01", "P02") for t in (1, 2, 3)]
