@@ -34,6 +34,13 @@ def end_message(tick: int, outcome: str) -> Message:
     return {"type": "end", "version": VERSION, "tick": tick, "outcome": outcome}
 
 
+def rest_message(seconds_left: float | None, message: str | None) -> Message:
+    """Between trials: the participant rests. ``seconds_left`` [s] until the next trial
+    (None: until the operator's Go), ``message``: the protocol's text (None: the view's own,
+    a countdown or "Please wait")."""
+    return {"type": "rest", "version": VERSION, "seconds_left": seconds_left, "message": message}
+
+
 def replay_message(*, t: float, duration: float, playing: bool, speed: float) -> Message:
     """A replay's playback state (``bikesim view`` only; a live run never sends one): the
     frame shown is at ``t`` [s] of a trial ``duration`` [s] long, played at ``speed`` times

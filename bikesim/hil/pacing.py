@@ -155,6 +155,11 @@ class Pacer:
         self._restore = None
 
     @property
+    def t0_ns(self) -> int:
+        """When tick 0 was due [ns, ``time.monotonic_ns()``] (0 before :meth:`start`)."""
+        return self._t0
+
+    @property
     def ticks(self) -> int:
         """Ticks paced so far."""
         return len(self._lateness)

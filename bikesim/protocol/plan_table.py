@@ -19,6 +19,7 @@ from bikesim.foundation.text import one_based, plural
 from bikesim.protocol.conditions import format_scalar
 from bikesim.protocol.load import LoadedExperiment
 from bikesim.protocol.planning import TrialPlan
+from bikesim.protocol.protocol import StartSettings
 
 TRIAL_COLUMNS = ("trial", "block", "kind", "block trial", "rep", "conditions", "timeout [s]")
 """The columns of the text table before one column per lane."""
@@ -79,6 +80,15 @@ def _who(loaded: LoadedExperiment, participant: str) -> str:
     return f"participant {participant} ({', '.join(parts)})"
 
 
+def start_rule_text(start: StartSettings) -> str:
+    """How a trial's traffic starts, in words."""
+    if start.rule == "operator_go":
+        trigger = "" if start.go_port is None else f", or a UDP datagram on port {start.go_port}"
+        return f"operator_go (traffic starts at the operator's Go{trigger}; simulated runs at once)"
+    return (f"stopped_at_kerb (traffic starts once the rider has been below {start.speed_below:g} m/s "
+            f"for {start.settle:g} s; simulated runs at once)")
+
+
 def plan_lines(loaded: LoadedExperiment, participant: str) -> list[str]:
     """The text ``bikesim plan`` prints for ``participant``."""
     experiment, protocol = loaded.experiment, loaded.protocol
@@ -91,7 +101,8 @@ def plan_lines(loaded: LoadedExperiment, participant: str) -> list[str]:
         name = protocol.name or "(inline)"
         where = f" ({loaded.protocol_path.name})" if loaded.protocol_path is not None else ""
         end = protocol.end
-        lines.append(f"protocol {name}{where}: start {protocol.start}; a trial ends when the rider has "
+        lines.append(f"protocol {name}{where}: start {start_rule_text(protocol.start_settings())}; "
+                     "a trial ends when the rider has "
                      f"cleared the last lane, on a collision ({experiment.traffic.on_collision}) or at "
                      f"its timeout; inter-trial interval {protocol.inter_trial_interval:g} s; default "
                      f"timeout {end.timeout:g} s")
@@ -102,8 +113,15 @@ def plan_lines(loaded: LoadedExperiment, participant: str) -> list[str]:
             if plan.block not in seen:
                 seen.add(plan.block)
                 count = sum(1 for other in plans if other.block == plan.block)
-                blocks.append(f"{plan.block} ({plan.block_kind}, {plural(count, 'trial')})")
+                until = next(block.until for block in protocol.blocks if block.name == plan.block)
+                size = (plural(count, "trial") if until is None else
+                        f"adaptive: until {until.cleared_in_a_row} cleared in a row, at most "
+                        f"{plural(count, 'trial')}")
+                blocks.append(f"{plan.block} ({plan.block_kind}, {size})")
         lines.append(f"blocks in order: {', '.join(blocks)}")
+        for rest in protocol.breaks:
+            lasts = "until the operator's Go" if rest.until_go else f"{rest.seconds:g} s"
+            lines.append(f"break after block {rest.after_block}: {lasts}")
     rule = "" if vehicle.rule is None else f", by rule {vehicle.rule} of bicycle_by_participant"
     kind = "bicycle" if vehicle.bicycle is not None else "motorcycle"
     lateral = "" if vehicle.lateral_preset is None else f" (leaning: {vehicle.lateral_preset})"

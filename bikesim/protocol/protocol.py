@@ -250,6 +250,18 @@ DEFAULT_MEASURES: tuple[MeasureName, ...] = (
     "min_ttc", "collisions")
 
 
+class PracticeCriterion(StrictModel):
+    """When an adaptive practice block ends: once the rider has cleared ``cleared_in_a_row``
+    trials of the block in a row (outcome ``cleared``), or after ``max_trials`` trials,
+    whichever comes first. The block is planned as ``max_trials`` trials (its conditions in
+    its order, repeated as often as needed); the trials a met criterion leaves are not run.
+    The decision is taken from the outcomes in ``session.jsonl`` alone, so a resumed
+    session reaches the same one."""
+
+    cleared_in_a_row: int = Field(ge=1, le=1000)
+    max_trials: int = Field(ge=1, le=10000)
+
+
 class BlockSettings(StrictModel):
     """A block of trials.
 
@@ -265,7 +277,9 @@ class BlockSettings(StrictModel):
     - none: one condition without factors (a practice block of a fixed stream).
 
     repetitions: how often each condition runs; order: :class:`OrderSettings`; stream:
-    the stream template of this block's trials, instead of the protocol's.
+    the stream template of this block's trials, instead of the protocol's; until: a
+    practice block's :class:`PracticeCriterion` (the block is then adaptive, and its
+    ``max_trials`` take the place of ``repetitions``).
     """
 
     name: Name
@@ -276,6 +290,57 @@ class BlockSettings(StrictModel):
     repetitions: int = Field(1, ge=1, le=1000)
     order: Order = OrderSettings()
     stream: dict[str, Any] | None = None
+    until: PracticeCriterion | None = None
+
+
+StartRuleName = Literal["stopped_at_kerb", "operator_go"]
+"""How a trial's traffic starts (see :class:`StartSettings`)."""
+
+
+class StartSettings(StrictModel):
+    """How a trial's traffic starts, in real time (``bikesim run --realtime``).
+
+    rule ``stopped_at_kerb``: once the rider has been at rest (the bicycle's speed below
+    ``speed_below`` [m/s]) for ``settle`` [s] without a break; ``operator_go``: when the
+    operator gives Go (the terminal's Enter key, a UDP datagram on ``go_port``, or any
+    other source of :class:`bikesim.session.control.SessionControl`). Until then the rider,
+    the bicycle and the rig run and are recorded, the traffic waits, and the trial's
+    designed times count from the moment traffic starts: every vehicle's designed arrival
+    is that moment plus the plan's, so the gaps stay exact. Simulated runs meet either rule
+    at once. go_port: a UDP port on every address of the machine where any datagram is a
+    Go (None: no UDP trigger)."""
+
+    rule: StartRuleName = "stopped_at_kerb"
+    settle: float = Field(1.0, ge=0.0, le=60.0, description="s")
+    speed_below: float = Field(0.1, gt=0.0, le=1.0, description="m/s")
+    go_port: int | None = Field(None, ge=1, le=65535)
+
+
+def _start_kind(value: Any) -> str | None:
+    if isinstance(value, str):
+        return "rule"
+    return "settings" if isinstance(value, dict | StartSettings) else None
+
+
+StartRule = Annotated[
+    Annotated[StartRuleName, Tag("rule")] | Annotated[StartSettings, Tag("settings")],
+    Discriminator(_start_kind, custom_error_type="start",
+                  custom_error_message="must be stopped_at_kerb, operator_go, or a mapping of rule, "
+                                       "settle, speed_below and go_port")]
+"""``start``: a rule's name, or :class:`StartSettings`."""
+
+
+class BreakSettings(StrictModel):
+    """A break after the block ``after_block`` (by name): ``seconds`` [s] of rest, or
+    ``until_go`` (the rest lasts until the operator gives Go); exactly one of them.
+    message: what the participant's view shows during the break (left out: a countdown,
+    or "Please wait" until Go). Honoured in real time and with ``--pace``; a simulated run
+    takes no breaks."""
+
+    after_block: Name
+    seconds: float | None = Field(None, gt=0, le=3600, description="s")
+    until_go: bool = False
+    message: Annotated[str, StringConstraints(max_length=200)] | None = None
 
 
 class ProtocolSettings(StrictModel):
@@ -286,10 +351,12 @@ class ProtocolSettings(StrictModel):
     may be ``{factor: NAME}``, replaced by the condition's value of that factor; a block
     may give its own. blocks: :class:`BlockSettings`, run in the listed order unless
     ``block_order`` says otherwise: it orders the test blocks among the places the test
-    blocks take (practice blocks keep their places). start: ``stopped_at_kerb`` (the trial
-    starts with the rider stopped at the kerb) or ``operator_go`` (an operator starts it;
-    simulated runs start at once). end: :class:`EndRules`. inter_trial_interval [s]: the
-    pause between trials on a rig. measures: what the study reports (:data:`MeasureName`).
+    blocks take (practice blocks keep their places). start: ``stopped_at_kerb`` or
+    ``operator_go``, short for a :class:`StartSettings` of that rule, or the mapping
+    itself (:meth:`start_settings`). end: :class:`EndRules`. inter_trial_interval [s]: the
+    rest between one trial's end and the next one's start, in real time and with
+    ``--pace`` (a simulated run does not wait). breaks: :class:`BreakSettings`.
+    measures: what the study reports (:data:`MeasureName`).
     bicycle_by_participant: :class:`BicycleRule`, first match wins.
     """
 
@@ -298,12 +365,19 @@ class ProtocolSettings(StrictModel):
     stream: dict[str, Any] | None = None
     blocks: list[BlockSettings] = Field(min_length=1, max_length=100)
     block_order: Order = OrderSettings()
-    start: Literal["stopped_at_kerb", "operator_go"] = "stopped_at_kerb"
+    # A plain rule stays a plain string (and the resolved file, and so the plan's hash,
+    # stay as they were for protocols written before the mapping form).
+    start: StartRule = "stopped_at_kerb"
     end: EndRules = EndRules()
     inter_trial_interval: float = Field(0.0, ge=0, le=3600, description="s")
+    breaks: list[BreakSettings] = Field(default_factory=list, max_length=100)
     measures: list[MeasureName] = Field(default_factory=lambda: list(DEFAULT_MEASURES), min_length=1,
                                         max_length=len(get_args(MeasureName)))
     bicycle_by_participant: list[BicycleRule] = Field(default_factory=list, max_length=32)
+
+    def start_settings(self) -> StartSettings:
+        """``start`` as a :class:`StartSettings` (a plain rule with its defaults)."""
+        return self.start if isinstance(self.start, StartSettings) else StartSettings(rule=self.start)
 
 
 def _protocol_kind(value: Any) -> str | None:

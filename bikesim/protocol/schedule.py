@@ -99,6 +99,7 @@ def plan_protocol(source: ProtocolSource, experiment: Experiment, scenario: Scen
             raise site.error(f"block {seen[block.name]} has this name already; each block's name "
                              "must be its own", ("blocks", number, "name"), value=block.name)
         seen[block.name] = number
+    _check_rest_and_criteria(site, protocol, seen)
     for number, measure in enumerate(protocol.measures):
         if measure in protocol.measures[:number]:
             raise site.error("is listed twice", ("measures", number), value=measure)
@@ -106,7 +107,7 @@ def plan_protocol(source: ProtocolSource, experiment: Experiment, scenario: Scen
     tests = [block.index for block in blocks if block.settings.kind == "test"]
     _check_order(site.at("block_order"), protocol.block_order, len(tests), participants,
                  "test blocks", factors=())
-    total = sum(len(block.conditions.conditions) * block.settings.repetitions for block in blocks)
+    total = sum(_planned_count(block) for block in blocks)
     if total > MAX_TRIALS:
         raise site.error(f"the protocol has {total} trials per participant; at most {MAX_TRIALS} are "
                          "allowed", ("blocks",), has_value=False)
@@ -269,6 +270,47 @@ def _check_order(site: Site, order: OrderSettings, count: int, participants: int
                 value=order.kind)
 
 
+def _check_rest_and_criteria(site: Site, protocol: ProtocolSettings, blocks: dict[str, int]) -> None:
+    """Each break follows a block of the protocol and says how long it lasts; a practice
+    criterion stands in a practice block that leaves ``repetitions`` to it."""
+    known = f"the protocol's blocks are {', '.join(blocks)}"
+    for number, rest in enumerate(protocol.breaks):
+        if rest.after_block not in blocks:
+            raise site.error(f"unknown block; {known}", ("breaks", number, "after_block"),
+                             value=rest.after_block)
+        if (rest.seconds is None) == (not rest.until_go):
+            raise site.error("a break lasts either seconds or until_go: true; give exactly one",
+                             ("breaks", number), has_value=False)
+    for number, block in enumerate(protocol.blocks):
+        if block.until is None:
+            continue
+        if block.kind != "practice":
+            raise site.error("only a practice block ends at a criterion; this block is a test "
+                             "block", ("blocks", number, "until"), has_value=False)
+        if "repetitions" in block.model_fields_set:
+            raise site.error("an adaptive block (until) runs up to until.max_trials trials; leave "
+                             "repetitions out", ("blocks", number, "repetitions"),
+                             value=block.repetitions)
+        if block.until.cleared_in_a_row > block.until.max_trials:
+            raise site.error(f"cannot be met within max_trials ({block.until.max_trials})",
+                             ("blocks", number, "until", "cleared_in_a_row"),
+                             value=block.until.cleared_in_a_row)
+
+
+def _repetitions(block: _Block) -> int:
+    """How often the block's conditions are planned: ``repetitions``, or for an adaptive
+    block as often as ``until.max_trials`` needs (the last time cut short)."""
+    until, count = block.settings.until, len(block.conditions.conditions)
+    return block.settings.repetitions if until is None else -(-until.max_trials // count)
+
+
+def _planned_count(block: _Block) -> int:
+    """How many trials the block plans: all its conditions' repetitions, or an adaptive
+    block's ``until.max_trials``."""
+    until = block.settings.until
+    return len(block.conditions.conditions) * _repetitions(block) if until is None else until.max_trials
+
+
 def _block_order(protocol: ProtocolSettings, blocks: list[_Block], tests: list[int], seed: int,
                  participant: int) -> list[int]:
     """The participant's blocks in the order run: the test blocks, ordered by
@@ -286,9 +328,14 @@ def _block_order(protocol: ProtocolSettings, blocks: list[_Block], tests: list[i
 
 
 def _condition_order(block: _Block, experiment: Experiment, participant: int) -> list[int]:
-    """The block's conditions, each ``repetitions`` times, in the participant's order."""
+    """The block's conditions, each ``repetitions`` times, in the participant's order (an
+    adaptive block's cut at its ``until.max_trials``)."""
+    return _ordered(block, experiment, participant)[:_planned_count(block)]
+
+
+def _ordered(block: _Block, experiment: Experiment, participant: int) -> list[int]:
     order, count = block.settings.order, len(block.conditions.conditions)
-    repetitions = block.settings.repetitions
+    repetitions = _repetitions(block)
     if order.kind == "fixed":
         return [condition for _ in range(repetitions) for condition in range(count)]
     if order.kind == "latin_square":

@@ -26,6 +26,8 @@ trial by trial, from the folder and the log (:func:`decide`):
   the partial file and ``trial-NNN.mcap.failed-N`` for an aborted finished one (N = 1,
   2, ... per trial, never reused), a ``trial_failed`` record names them, and the trial
   runs again under its own number.
+- *skipped*: the log's last record of the trial is its ``trial_skipped`` (an adaptive
+  practice block met its criterion before it) and no file of it exists. It stays unrun.
 - *to run*: nothing of it exists yet.
 
 Everything is decided before anything is written, so a refusal leaves the folder
@@ -136,7 +138,8 @@ class TrialFiles:
 
 @dataclass(frozen=True)
 class TrialLog:
-    """The log's last word on one trial: ``trial_start``, ``trial_end`` or ``trial_failed``."""
+    """The log's last word on one trial: ``trial_start``, ``trial_end``, ``trial_failed`` or
+    ``trial_skipped`` (an adaptive practice block's criterion left it unrun)."""
 
     last: str
     outcome: str | None = None
@@ -171,11 +174,13 @@ def scan_folder(folder: Path) -> dict[int, TrialFiles]:
 
 
 def trial_logs(records: Sequence[Mapping[str, Any]]) -> dict[int, TrialLog]:
-    """The last ``trial_start``/``trial_end``/``trial_failed`` record of each trial."""
+    """The last ``trial_start``/``trial_end``/``trial_failed``/``trial_skipped`` record of
+    each trial."""
     logs: dict[int, TrialLog] = {}
     for record in records:
         event, trial = record.get("event"), record.get("trial")
-        if event in {"trial_start", "trial_end", "trial_failed"} and isinstance(trial, int):
+        if event in {"trial_start", "trial_end", "trial_failed", "trial_skipped"} \
+                and isinstance(trial, int):
             logs[trial] = TrialLog(str(event), record.get("outcome"), record.get("reason"))
     return logs
 
@@ -241,6 +246,8 @@ class TrialDecision:
 
     def describe(self) -> str:
         """One line for the operator."""
+        if self.action == "done" and self.outcome == "skipped":
+            return f"trial {self.index}: skipped ({self.reason})"
         if self.action == "done":
             text = f"trial {self.index}: already done ({self.outcome}), {self.file}"
         elif self.action == "adopt" and self.completes_name:
@@ -277,6 +284,9 @@ def decide(folder: Path, indices: Sequence[int], files: Mapping[int, TrialFiles]
         ended_well = log is not None and log.last == "trial_end" and log.outcome != "aborted"
         ended_aborted = log is not None and log.last == "trial_end"
         finished = have.partial_result
+        if log is not None and log.last == "trial_skipped" and not final and not have.partial:
+            decisions.append(TrialDecision(index, "done", "skipped", log.reason))
+            continue
         if (partial and not final and not ended_aborted and finished is not None
                 and finished[0] != "aborted"):
             decisions.append(TrialDecision(index, "adopt", finished[0], finished[1], None,

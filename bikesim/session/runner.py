@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from bikesim.protocol.load import LoadedExperiment
     from bikesim.protocol.planning import TrialPlan
     from bikesim.record.session import SessionLog
+    from bikesim.session.control import SessionControl
     from bikesim.sim.component import Component
 
 
@@ -130,8 +131,15 @@ class SessionReport(Protocol):
         """Every trial to run ran; their files are in ``folder``."""
 
 
-def run_session(request: SessionRequest, report: SessionReport) -> None:
+def run_session(request: SessionRequest, report: SessionReport,
+                control: SessionControl | None = None) -> None:
     """Run the participant's trials still to run, each into its file.
+
+    ``control``: where the operator's commands arrive (:class:`SessionControl`; None: a
+    control of the session's own, fed by the protocol's UDP Go trigger if it has one).
+    Between trials it rests (:mod:`bikesim.session.rest`: the inter-trial interval, the
+    protocol's breaks, the operator's pause), skips what an adaptive practice block's met
+    criterion leaves, writes the operator's notes, and stops at the operator's end.
 
     Raises :class:`InputError` for bad options or input before anything is written, and
     :class:`BikesimError` when a trial is aborted (after its file is finished and kept); a
@@ -144,9 +152,12 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
         resolved_json,
         start_session,
     )
+    from bikesim.session.control import SessionControl, UdpGoTrigger
+    from bikesim.session.rest import Rest, practice_skips
     from bikesim.session.trial import warm_up
 
     request.check()
+    control = control if control is not None else SessionControl()
     loaded = load_experiment(request.experiment)
     experiment = loaded.experiment
     who = request.participant if request.participant is not None else experiment.participants[0]
@@ -172,6 +183,12 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             # Bound before anything is written: a port in use is bad input.
             view = links.enter_context(ViewServer(request.view))
             report.notice(f"participant's view at {view.url}")
+        start = None if loaded.protocol is None else loaded.protocol.start_settings()
+        paced = request.realtime or request.pace is not None
+        if start is not None and start.go_port is not None and paced:
+            # Bound before anything is written: a port in use is bad input.
+            links.enter_context(UdpGoTrigger(start.go_port, control.go))
+            report.notice(f"a UDP datagram to port {start.go_port} gives Go")
         live = None if request.live is None else _live_address(request.live)
         if live is not None:
             report.notice(f"live channels for Foxglove at ws://{live[0]}:{live[1]} while a trial runs")
@@ -192,10 +209,27 @@ def run_session(request: SessionRequest, report: SessionReport) -> None:
             ridden = loaded.for_participant(who)  # the participant's own bicycle and mass
             if request.realtime:
                 warm_up(ridden, plans[0], who)
-            runs = _Trials(request, ridden, who, plans, connection, view, live, report)
+            runs = _Trials(request, ridden, who, plans, connection, view, live, report, control)
+            rest = Rest(loaded.protocol, control, session, view, paced=paced)
+            previous: tuple[TrialPlan, dict[str, Any]] | None = None
             for plan in plans:
-                if plan.index in session_plan.to_run:
-                    runs.run(plan, session_plan.folder, session)
+                if plan.index not in session_plan.to_run:
+                    continue
+                rest.write_notes()
+                skip = practice_skips(loaded.protocol, plans, session.path).get(plan.index)
+                if skip is not None:
+                    rest.skip(plan, skip)
+                    continue
+                if control.ended:
+                    session.append("session_ended", by="operator", before_trial=plan.index)
+                    report.notice(f"session ended by the operator before trial {plan.index}; "
+                                  "run the same command again to go on")
+                    break
+                if previous is not None:
+                    rest.between(previous[0], plan, previous[1])
+                rest.hold_while_paused(plan)
+                previous = plan, runs.run(plan, session_plan.folder, session)
+            rest.write_notes()
             report.session_finished(session_plan.folder)
 
 
@@ -241,13 +275,14 @@ class _Trials:
     def __init__(self, request: SessionRequest, ridden: LoadedExperiment, participant: str,
                  plans: Sequence[TrialPlan], connection: RigConnection | None,
                  view: ViewServer | None, live: tuple[str, int] | None,
-                 report: SessionReport) -> None:
+                 report: SessionReport, control: SessionControl) -> None:
         self.request, self.ridden, self.participant = request, ridden, participant
         self.plans, self.connection, self.view, self.report = plans, connection, view, report
-        self.live = live
+        self.live, self.control = live, control
 
-    def run(self, plan: TrialPlan, folder: Path, session: SessionLog) -> None:
-        """Run ``plan`` into its file in ``folder``; raise when it was aborted."""
+    def run(self, plan: TrialPlan, folder: Path, session: SessionLog) -> dict[str, Any]:
+        """Run ``plan`` into its file in ``folder``; raise when it was aborted, else return
+        its ``trial_end`` record."""
         from bikesim.hil.pacing import Pacer
         from bikesim.record.mcap import partial_path
         from bikesim.record.resume import trial_name
@@ -269,23 +304,29 @@ class _Trials:
             observers = (*observers, scene_stream(self.ridden, plan, self.participant, self.view))
         result = run_trial(self.ridden, plan, self.participant, path, pace=self.request.pace,
                            pacer=pacer, controls=None if connection is None else connection.rider,
-                           observers=observers, live=self.live)
+                           observers=observers, live=self.live, control=self.control)
         # Told before the log is appended to, so that a log that cannot be written still
         # leaves the operator the trial's timing.
         self.report.trial_finished(plan.index, result.summary)
-        session.append("trial_end", trial=plan.index, file=path.name,
-                       outcome=result.summary["outcome"], reason=result.summary["reason"])
+        end = session.append("trial_end", trial=plan.index, file=path.name,
+                             outcome=result.summary["outcome"], reason=result.summary["reason"])
         if result.error is not None:
             self.report.session_stopped(plan.index, path, result.error)
             raise _stopped(plan.index, path, result.error, result.summary["reason"])
+        return end
 
 
 def _stopped(index: int, path: Path, error: BaseException, reason: str) -> BaseException:
     """What ends the session after trial ``index`` was aborted by ``error``."""
     from bikesim.hil.component import FailsafeError
+    from bikesim.session.control import OperatorAbort
 
     if isinstance(error, KeyboardInterrupt):
         return error
+    if isinstance(error, OperatorAbort):
+        return BikesimError(f"trial {index} {error}: torques were set to 0 and the platform "
+                            f"brought home; its file {path} is finished. Run the same command "
+                            "again to run it again and go on")
     if isinstance(error, FailsafeError):
         # No next trial until the operator has looked: running the command again is the
         # confirmation.

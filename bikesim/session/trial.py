@@ -26,6 +26,7 @@ from bikesim.hil.component import LinkRider, RiderWiring
 from bikesim.hil.pacing import Pacer, timing_channel
 from bikesim.protocol.experiment import MotorcycleRiderSettings, RiderSettings
 from bikesim.protocol.load import LoadedExperiment, TrialPlan
+from bikesim.protocol.protocol import StartSettings
 from bikesim.record.mcap import TrialWriter
 from bikesim.record.recorder import LoggedObserver, SceneSetup, TrialRecorder
 from bikesim.riders.critical_gap import CriticalGapParams, CriticalGapRider
@@ -35,6 +36,8 @@ from bikesim.rig.build import PEDAL_UNITS, build_handlebar, build_pedal, pedal_c
 from bikesim.rig.component import RigHandlebar, RigPedal
 from bikesim.rig.handlebars.dc_motor import Eq28Decomposition
 from bikesim.rig.platform.component import PlatformComponent
+from bikesim.session.control import SessionControl
+from bikesim.session.start import START_WAIT_LIMIT, TrialStartGate, start_at_once
 from bikesim.sim.clock import seconds_to_ns
 from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.events import EventLog, EventQueue
@@ -255,7 +258,8 @@ def _attach_network(writer: TrialWriter, out_file: Path, network: bytes, sha256:
 def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_file: Path | None,
               *, pace: float | None = None, pacer: Pacer | None = None,
               controls: Controls | None = None, observers: Sequence[Component] = (),
-              live: tuple[str, int] | None = None) -> TrialResult:
+              live: tuple[str, int] | None = None,
+              control: SessionControl | None = None) -> TrialResult:
     """Run one trial into ``out_file``; the file is finished whatever happens.
 
     ``out_file`` None: no file and no recording at all, only the summary (batch studies
@@ -266,7 +270,13 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
     :meth:`bikesim.hil.connect.RigConnection.rider`, or a script); a link's platform is
     brought home over it after the trial. ``observers``: components that only read the bus
     (the operator's view). ``live``: (host, port) where the trial's channels are published
-    as they are written, for Foxglove (:class:`~bikesim.record.mcap.TrialWriter`)."""
+    as they are written, for Foxglove (:class:`~bikesim.record.mcap.TrialWriter`).
+    ``control``: the operator's Go and abort (:class:`SessionControl`).
+
+    Paced by a ``pacer``, a protocol's trial holds its traffic until its start rule is met
+    (:mod:`bikesim.session.start`); its designed times, its timeout and the summary's
+    designed arrivals then count from that moment. Any other run starts its traffic with
+    the trial, and a protocol's summary says so (``start.met``: ``at once (simulated)``)."""
     experiment = loaded.experiment
     scenario = loaded.scenario
     clock = loaded.clock
@@ -320,8 +330,27 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                             ) as simulation:
             # The file keeps the traffic's run-out after the trial: the arrivals the
             # measures take from it are then in the logged positions too.
+            start = None if loaded.protocol is None else loaded.protocol.start_settings()
+            held = pacer is not None and start is not None
             traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego,
-                                           keeps_run_out=writer is not None)
+                                           keeps_run_out=writer is not None, held=held)
+            timeout_ns = seconds_to_ns(plan.timeout)
+
+            def timeout_after(start_ns: int) -> int:
+                tick = clock.first_tick_at_or_after(start_ns + timeout_ns)
+                ctx.queue.schedule(tick, lambda tick: ctx.phases.end(
+                    "timeout", clock.stamp_ns(tick), f"no crossing within {plan.timeout:g} s"),
+                    label="timeout")
+                return tick
+
+            def release(sumo_step: int) -> None:
+                traffic.release(sumo_step)
+                timeout_after(sumo_step * step_ns)
+
+            gate = None
+            if held or control is not None:
+                gate = TrialStartGate(start if start is not None else StartSettings(),
+                                      step_ns / 1e9, release if held else None, control, pacer)
             platform = _platform(loaded, ridden.vehicle)
             logged = [observer for observer in observers if isinstance(observer, LoggedObserver)]
             recorder = None if writer is None else TrialRecorder(
@@ -343,6 +372,7 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 *ridden.rig,
                 ridden.vehicle,
                 *(() if platform is None else (platform,)),
+                *(() if gate is None else (gate,)),  # before the traffic it releases
                 traffic,
                 CrossingDetector(scenario.crossings, length, width, clock.dt,
                                  vehicle_overhang=_vehicle_overhang(loaded, vehicles),
@@ -351,11 +381,13 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                 *(() if recorder is None else (recorder,)),
             ]
             master = Master(ctx, components)
-            timeout_tick = clock.first_tick_at_or_after(seconds_to_ns(plan.timeout))
-            ctx.queue.schedule(timeout_tick, lambda tick: ctx.phases.end(
-                "timeout", clock.stamp_ns(tick), f"no crossing within {plan.timeout:g} s"),
-                label="timeout")
-            result = master.run(max_ticks=timeout_tick + 1, pace=pace, pacer=pacer)
+            if held:
+                # The timeout is scheduled at the release; the wait itself is bounded.
+                last_tick = clock.first_tick_at_or_after(
+                    seconds_to_ns(START_WAIT_LIMIT) + step_ns + timeout_ns)
+            else:
+                last_tick = timeout_after(0)
+            result = master.run(max_ticks=last_tick + 1, pace=pace, pacer=pacer)
             if isinstance(ridden.rider, LinkRider):
                 ridden.rider.home(None if platform is None else platform.home_positions,
                                   0.0 if platform is None else platform.period_s)
@@ -373,10 +405,20 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
         phases = ctx.phases
         end_ns = phases.end_stamp_ns if phases.end_stamp_ns is not None else clock.stamp_ns(
             result.end_tick)
+        designs = plan.designs
+        if traffic.released_step is not None:
+            # The stream ran from its release: its designed arrivals on the file's clock.
+            offset = traffic.released_step * step_ns / 1e9
+            designs = tuple(dataclasses.replace(design, lag=design.lag + offset)
+                            for design in designs)
         summary = compute_measures([event.as_message() for event in events.events],
-                                   plan.designs, phases.outcome or "aborted", phases.reason,
+                                   designs, phases.outcome or "aborted", phases.reason,
                                    end_ns / 1e9)
         summary.update({c.name: measures for c in components if (measures := c.measures())})
+        if start is not None and not held:
+            summary["start"] = start_at_once(start.rule)
+        elif start is None:
+            summary.pop("start", None)  # listed trials have no start rule
         if pacer is not None:
             timing = pacer.summary()
             summary["realtime"] = {**dataclasses.asdict(timing), "overrun_share": timing.overrun_share,

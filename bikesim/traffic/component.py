@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -150,6 +151,10 @@ class GapControlledTraffic(Component):
     SUMO's own, recorded as ``sumo_collision`` events, go beside bikesim's
     geometric ones.
 
+    ``held``: SUMO runs from the trial's start but no vehicle is inserted until
+    :meth:`release`, which times the whole stream from that moment (a real-time trial's
+    start rule).
+
     After the trial it runs on until every planned vehicle has passed (:meth:`finish`);
     with ``keeps_run_out`` every frame of that run-out, rows and all, is put on the bus
     as the list ``traffic.run_out`` for the recorder, so that the file holds the
@@ -162,7 +167,7 @@ class GapControlledTraffic(Component):
 
     def __init__(self, simulation: SumoSimulation, crossings: Sequence[LaneCrossing],
                  plan: Sequence[PlannedVehicle], *, ego: Ego | None = None,
-                 keeps_run_out: bool = False) -> None:
+                 keeps_run_out: bool = False, held: bool = False) -> None:
         super().__init__(simulation.step_ns / 1e9)
         self.simulation = simulation
         self.ego = ego
@@ -171,7 +176,27 @@ class GapControlledTraffic(Component):
             self.reads = (BIKE_S, BIKE_X, BIKE_Y, BIKE_HEADING)
         self.crossing_order = tuple(crossings)
         self.crossings = {c.name: c for c in crossings}
+        self.held = held
+        self.released_step: int | None = None
+        self._departures: dict[int, list[_StaticVehicle]] = {}
+        self._reads_from: dict[int, list[str]] = {}
+        self._reads_until: dict[int, list[str]] = {}
+        if held:
+            self.plan = {vehicle.vehicle_id: vehicle for vehicle in plan}  # timed at release
+        else:
+            self._index(plan)
+        self._in_network: list[_StaticVehicle] = []  # inserted, not yet dropped, in that order
+        self._read: set[str] = set()  # subscribed to now
+        self._previous_pos: dict[str, float] = {}  # the last SUMO reading of each read vehicle
+        self._ego_on_road = False
+        self.steps_taken = 0
+
+    def _index(self, plan: Sequence[PlannedVehicle]) -> None:
+        """Index ``plan``'s insertions and reads by SUMO step."""
         self.plan = {vehicle.vehicle_id: vehicle for vehicle in plan}
+        crossings = self.crossing_order
+        ego = self.ego
+        simulation = self.simulation
         conflict = {c.name: c.conflict_lane_pos for c in crossings}
         step_s = simulation.step_ns / 1e9
         # What never changes about a vehicle, in the order the step loop unpacks it.
@@ -183,9 +208,9 @@ class GapControlledTraffic(Component):
         # SUMO inserts each vehicle exactly at its planned step (insertion
         # checks cannot fail at speed mode 32 with minGap 0), so the vehicles in
         # the network are known without asking SUMO for its departed list.
-        self._departures: dict[int, list[_StaticVehicle]] = {}
-        self._reads_from: dict[int, list[str]] = {}
-        self._reads_until: dict[int, list[str]] = {}
+        self._departures.clear()
+        self._reads_from.clear()
+        self._reads_until.clear()
         predicts = ego is None or ego.mode == "non_yielding"
         for vehicle in plan:
             vehicle_id, depart = vehicle.vehicle_id, vehicle.depart_step
@@ -199,19 +224,30 @@ class GapControlledTraffic(Component):
                     self._reads_until.setdefault(depart, []).append(vehicle_id)
                     self._reads_from.setdefault(first, []).append(vehicle_id)
                 self._reads_until.setdefault(last, []).append(vehicle_id)
-        self._in_network: list[_StaticVehicle] = []  # inserted, not yet dropped, in that order
-        self._read: set[str] = set()  # subscribed to now
-        self._previous_pos: dict[str, float] = {}  # the last SUMO reading of each read vehicle
-        self._ego_on_road = False
-        self.steps_taken = 0
+
+    def release(self, sumo_step: int) -> None:
+        """Start a held traffic's designed stream at ``sumo_step``, the SUMO step that
+        executes now: every vehicle's insertion step, arrival and pass are the plan's plus
+        that step's time, so the gaps are the designed ones to the step. Only a traffic
+        made ``held``, once, and before that step has run."""
+        if not self.held or self.released_step is not None:
+            raise SumoError("only held traffic is released, and only once")
+        self.released_step = sumo_step
+        offset = sumo_step * self.simulation.step_ns / 1e9
+        self._index([dataclasses.replace(v, depart_step=v.depart_step + sumo_step,
+                                         arrive=v.arrive + offset, passes=v.passes + offset)
+                     for v in self.plan.values()])
+        load_stream(self.simulation, self.crossings.values(), self.plan.values(),
+                    yielding=self.ego is not None and self.ego.mode == "yielding")
 
     def start(self, ctx: TrialContext) -> None:
         self.bus = ctx.bus
         self.events: EventLog = ctx.events
         self._dt_ns = ctx.clock.dt_ns
         ego = self.ego
-        load_stream(self.simulation, self.crossings.values(), self.plan.values(),
-                    yielding=ego is not None and ego.mode == "yielding")
+        if not self.held:
+            load_stream(self.simulation, self.crossings.values(), self.plan.values(),
+                        yielding=ego is not None and ego.mode == "yielding")
         if ego is not None:
             self._start_ego(ego)
         self.run_out: list[TrafficFrame] = []
@@ -382,6 +418,8 @@ class GapControlledTraffic(Component):
         """
         if ctx.phases.outcome == "aborted":
             return  # the trial failed: do not keep driving a simulation in an unknown state
+        if self.held and self.released_step is None:
+            return  # the trial ended before its traffic started: no vehicle to wait for
         if self._ego_on_road:
             # The trial is over; a bicycle left standing would hold up yielding traffic.
             self.simulation.remove_ego()
