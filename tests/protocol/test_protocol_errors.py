@@ -125,6 +125,38 @@ CASES = {
         RULES, "id: P02", "participants[1]", "'P02'",
         "has no height [m], which rule 0 of the protocol's bicycle_by_participant tests (",
         participants="\n  - {id: P01, height: 1.3}\n  - {id: P02, age: 12}\n"),
+    "a-break-after-an-unknown-block": Case(
+        STREAM + "blocks:\n  - {name: test, factors: {speed: [8.0], gap: [3.0]}}\n"
+        "breaks:\n  - {after_block: tset, seconds: 30}\n", "after_block: tset",
+        "protocol.breaks[0].after_block", "'tset'", "unknown block; the protocol's blocks are test"),
+    "a-break-of-seconds-and-until-go": Case(
+        STREAM + "blocks:\n  - {name: test, factors: {speed: [8.0], gap: [3.0]}}\n"
+        "breaks:\n  - {after_block: test, seconds: 30, until_go: true}\n", "after_block: test",
+        "protocol.breaks[0]", None, "a break lasts either seconds or until_go: true; give exactly one"),
+    "a-practice-criterion-on-a-test-block": Case(
+        STREAM + "blocks:\n  - name: test\n    factors: {speed: [8.0], gap: [3.0]}\n"
+        "    until: {cleared_in_a_row: 2, max_trials: 5}\n", "until:",
+        "protocol.blocks[0].until", None, "only a practice block ends at a criterion"),
+    "a-practice-criterion-beside-repetitions": Case(
+        STREAM + "blocks:\n  - name: warm\n    kind: practice\n    factors: {speed: [8.0], gap: [3.0]}\n"
+        "    repetitions: 3\n    until: {cleared_in_a_row: 2, max_trials: 5}\n", "repetitions: 3",
+        "protocol.blocks[0].repetitions", "3", "an adaptive block (until) runs up to until.max_trials"),
+    "a-practice-criterion-that-cannot-be-met": Case(
+        STREAM + "blocks:\n  - name: warm\n    kind: practice\n    factors: {speed: [8.0], gap: [3.0]}\n"
+        "    until: {cleared_in_a_row: 6, max_trials: 5}\n", "cleared_in_a_row: 6",
+        "protocol.blocks[0].until.cleared_in_a_row", "6", "cannot be met within max_trials (5)"),
+    "a-start-settle-out-of-range": Case(
+        STREAM + "blocks:\n  - {name: test, factors: {speed: [8.0], gap: [3.0]}}\n"
+        "start: {rule: stopped_at_kerb, settle: 75}\n", "settle: 75",
+        "protocol.start.settle", "75", "less than or equal to 60"),
+    "a-start-settle-below-zero": Case(
+        STREAM + "blocks:\n  - {name: test, factors: {speed: [8.0], gap: [3.0]}}\n"
+        "start: {rule: stopped_at_kerb, settle: -1}\n", "settle: -1",
+        "protocol.start.settle", "-1", "greater than or equal to 0"),
+    "an-unknown-start-rule": Case(
+        STREAM + "blocks:\n  - {name: test, factors: {speed: [8.0], gap: [3.0]}}\n"
+        "start: {rule: when_ready}\n", "rule: when_ready",
+        "protocol.start.rule", "'when_ready'", "'stopped_at_kerb' or 'operator_go'"),
 }
 
 
