@@ -11,7 +11,7 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -193,3 +193,23 @@ class UdpGoTrigger:
             sock.close()
         if self._thread is not None:
             self._thread.join(timeout=1.0)
+
+
+TERMINAL_COMMANDS = {
+    "": "go", "g": "go", "p": "pause after this trial", "r": "resume", "a": "abort the trial",
+    "q": "end the session after this trial", "n TEXT": "a note"}
+"""What a line typed on ``bikesim run``'s terminal does (Enter alone is Go)."""
+
+
+def read_commands(lines: Iterable[str], control: SessionControl) -> None:
+    """Give ``control`` the command of every line (:data:`TERMINAL_COMMANDS`) until the
+    lines end; a line that is none of them is ignored."""
+    actions: dict[str, Callable[[], None]] = {
+        "": control.go, "g": control.go, "p": control.pause_after_trial, "r": control.resume,
+        "a": control.abort_trial, "q": control.end_session}
+    for line in lines:
+        text = line.strip()
+        if text.startswith("n "):
+            control.note(text[2:].strip())
+        elif (action := actions.get(text.lower())) is not None:
+            action()

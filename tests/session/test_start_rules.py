@@ -19,9 +19,9 @@ from bikesim.hil.pacing import Pacer
 from bikesim.hil.protocol import DeviceLimits
 from bikesim.protocol.load import LoadedExperiment, load_experiment
 from bikesim.review.trial import open_trial
-from bikesim.session.control import SessionControl, UdpGoTrigger
+from bikesim.session.control import OperatorAbort, SessionControl, UdpGoTrigger
 from bikesim.session.trial import TrialResult, run_trial, warm_up
-from tests.hil.virtual import virtual_rig
+from tests.hil.virtual import PUSH_OFF, virtual_rig
 from tests.session.protocols import DEMO_STREAM, protocol_experiment
 
 SUMO_STEP = 0.01  # s, the demo's traffic.step_length
@@ -171,3 +171,46 @@ def test_a_udp_go_port_in_use_is_refused_in_one_line(tmp_path: Path) -> None:
         port = taken.getsockname()[1]
         with pytest.raises(InputError, match=r"start\.go_port"), UdpGoTrigger(port, lambda: None):
             pass
+
+
+def test_the_operators_abort_takes_the_failsafes_path(tmp_path: Path) -> None:
+    loaded = _loaded(tmp_path, {"rule": "stopped_at_kerb", "settle": 0.0})
+    plan = loaded.trials_for("P01")[0]
+    warm_up(loaded, plan, "P01")
+    experiment = loaded.experiment
+    assert experiment.rig is not None and experiment.platform is not None
+    limits = DeviceLimits.from_rig(experiment.rig, experiment.platform.to_config())
+    settings = experiment.rig.link.model_copy(update={"watchdog": ROOMY_WATCHDOG})
+    control = SessionControl()
+    abort_at = 3.5  # s into the trial: the rider pushed off at 2 s and the platform moved
+    with virtual_rig(tmp_path, "--rider", str(PUSH_OFF)) as rig, \
+            RigConnection(rig.address, settings, limits) as connection:
+        asked: list[float] = []
+
+        def abort() -> None:
+            asked.append(time.monotonic())
+            control.abort_trial()
+
+        threading.Timer(abort_at, abort).start()
+        result = run_trial(loaded, plan, "P01", tmp_path / "trial.mcap",
+                           pacer=Pacer(loaded.clock.dt), controls=connection.rider, control=control)
+    assert isinstance(result.error, OperatorAbort)
+    view = open_trial(tmp_path / "trial.mcap")  # finished and readable
+    assert view.summary["outcome"] == "aborted"
+    assert view.summary["reason"] == "OperatorAbort: aborted by the operator"
+    # The trial ends at the first traffic step after the abort (the gate looks at each).
+    asked_at = asked[0] - view.summary["start"]["tick0_monotonic_s"]
+    late = view.summary["realtime"]["lateness_max"]
+    assert 0.0 <= view.summary["duration"] - asked_at <= SUMO_STEP + TICK + late
+    # As after the watchdog: after the last answer to a sensor packet no torque at all,
+    # the platform brought home, then the failsafe command.
+    commands = rig.commands
+    last_answer = max(i for i, c in enumerate(commands) if not c["flags"] and c["pedal_brake_torque"])
+    after = commands[last_answer + 1:]
+    assert after and after[-1]["flags"] == 1
+    homing = [c for c in after if not c["flags"]]
+    assert all(c["pedal_brake_torque"] == c["pedal_motor_torque"] == c["handlebar_torque"] == 0.0
+               for c in homing)
+    actuators = len(experiment.platform.to_config().actuator_limits())
+    assert max(abs(x) for x in homing[0]["platform_setpoints"][:actuators]) > 1e-4
+    assert homing[-1]["platform_setpoints"][:actuators] == [0.0] * actuators
