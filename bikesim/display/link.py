@@ -159,7 +159,7 @@ class ViewServer:
         return True
 
     def send_control(self, message: Message) -> bool:
-        """Send a world or end message; False when the server is gone."""
+        """Send a world, end or rest message; False when the server is gone."""
         process = self.process
         if process is None or process.stdin is None or process.poll() is not None:
             return False

@@ -13,8 +13,9 @@ What it is fed, and what it tells the loop:
   newest frame it has not been sent and a sender that sends the slot whenever the renderer is
   ready: a frame overwritten before it went out is skipped for that renderer (and counted),
   never queued, and the datagram handler never waits for anyone.
-- Each stdin line is a ``world``, ``replay`` or ``end`` message for every renderer; the latest
-  world, and in a replay its latest playback state, go to renderers that join during a trial.
+- Each stdin line is a ``world``, ``replay``, ``end`` or ``rest`` message for every renderer;
+  the latest world, and in a replay its latest playback state, go to renderers that join
+  during a trial, and the latest rest to those that join between trials.
   End of stdin ends the session: the server closes its renderers and exits 0.
 - To the address the last frame came from it sends, by UDP, each renderer's ``drawn``,
   ``world_ready`` and ``replay_control`` message (with the renderer's ``screen`` added), and once
@@ -213,6 +214,7 @@ class ViewServer:
         self.renderers: set[Renderer] = set()
         self.world: str | None = None
         self.replay: str | None = None  # a replay's latest playback state
+        self.rest: str | None = None  # the rest scene between two trials
         self.frame_source: tuple[str, int] | None = None
         self.udp: asyncio.DatagramTransport | None = None
 
@@ -230,8 +232,8 @@ class ViewServer:
             renderer.offer_frame(frame)
 
     def loop_message(self, line: bytes) -> None:
-        """One stdin line: a world or a replay's playback state (kept for late joiners) or an
-        end (which clears both)."""
+        """One stdin line: a world, a replay's playback state or a rest (kept for late
+        joiners) or an end (which clears the world and the replay)."""
         message = _json_object(line)
         if message is None:
             if line.strip():
@@ -239,14 +241,15 @@ class ViewServer:
             return
         text = line.decode("utf-8").strip()
         kind = message.get("type")
-        if kind not in ("world", "replay", "end"):
-            log(f"stdin: a {kind!r} message, ignored; only world, replay and end come this way")
+        if kind not in ("world", "replay", "end", "rest"):
+            log(f"stdin: a {kind!r} message, ignored; only world, replay, end and rest come this way")
             return
         for renderer in self.renderers:
             renderer.send_in_order(text, after_pending_frame=True)
+        self.rest = text if kind == "rest" else None if kind == "world" else self.rest
         if kind == "replay":
             self.replay = text
-        else:
+        elif kind != "rest":
             self.world = text if kind == "world" else None
             self.replay = None
 
@@ -305,7 +308,7 @@ class ViewServer:
         renderer.send_in_order(orjson.dumps({"type": "hello", "protocol": PROTOCOL,
                                              "version": VERSION, "clock": "monotonic_ns"}).decode(),
                                after_pending_frame=False)
-        for joined in (self.world, self.replay):
+        for joined in (self.world, self.replay, self.rest):
             if joined is not None:
                 renderer.send_in_order(joined, after_pending_frame=False)
         self.renderers.add(renderer)

@@ -143,10 +143,10 @@ class Rest:
         self.session.append("rest_start", kind=kind, seconds=seconds, after_trial=before.index)
         deadline = ended + timedelta(seconds=seconds)
         control = self.control
+        self._show((deadline - datetime.now(UTC)).total_seconds(), message)  # the page counts down
         while (left := (deadline - datetime.now(UTC)).total_seconds()) > FINAL_SPIN_S:
             if control.ended:
                 break
-            self._show(left, message)
             control.wait(min(POLL_S, left - FINAL_SPIN_S))
             self.write_notes()
         while datetime.now(UTC) < deadline and not control.ended:

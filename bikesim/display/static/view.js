@@ -847,6 +847,50 @@ function onPong(message) {
   if (view.probesAnswered < CLOCK_PROBES_AT_CONNECT) probeClock();
 }
 
+// -- the rest scene ------------------------------------------------------------------------
+// Between trials the participant sees an even mid-grey field with the protocol's message and,
+// for a timed rest, the whole seconds left, counted down on this page's own clock from the
+// `rest` message's seconds_left. The next trial's world ends it.
+
+const rest = {
+  element: document.getElementById("rest"),
+  message: document.getElementById("rest-message"),
+  count: document.getElementById("rest-count"),
+  endsAt: null, // performance.now() at the rest's end [ms], null: until the operator's Go
+  timer: null,
+};
+
+function showRestCount() {
+  if (rest.endsAt === null) {
+    rest.count.textContent = "";
+    return;
+  }
+  rest.count.textContent = String(Math.max(0, Math.ceil((rest.endsAt - performance.now()) / 1000)));
+}
+
+function startRest(message, received) {
+  clearInterval(rest.timer);
+  const left = typeof message.seconds_left === "number" ? message.seconds_left : null;
+  rest.endsAt = left === null ? null : received + left * 1000;
+  rest.message.textContent = typeof message.message === "string" ? message.message
+    : left === null ? "Please wait" : "Rest";
+  showRestCount();
+  if (left !== null) rest.timer = setInterval(showRestCount, 100);
+  rest.element.hidden = false;
+}
+
+function endRest() {
+  clearInterval(rest.timer);
+  rest.timer = null;
+  rest.endsAt = null;
+  rest.element.hidden = true;
+}
+
+function restView() {
+  if (rest.element.hidden) return null;
+  return { message: rest.message.textContent, count: rest.count.textContent };
+}
+
 // -- the connection -----------------------------------------------------------------------
 
 function send(message) {
@@ -881,10 +925,15 @@ function connect() {
         // it is resumed.
         if (view.paused) view.deferredWorld = { world: message.type === "world" ? message : null };
         else setWorld(message.type === "world" ? message : null);
-        if (message.type === "world") reportWorldReady(message, received);
-        else closeReplay();
+        if (message.type === "world") {
+          endRest();
+          reportWorldReady(message, received);
+        } else closeReplay();
         break;
       }
+      case "rest":
+        startRest(message, performance.now());
+        break;
       case "frame":
         takeFrame(message);
         break;
@@ -1462,6 +1511,7 @@ window.bikesimView = {
       xr: headset.state,
       replay: replayView(),
       shown_camera: shownCameraView(),
+      rest: restView(),
     };
   },
   // The ids of the vehicles that carry a sound source now.
