@@ -189,6 +189,10 @@ def run_session(request: SessionRequest, report: SessionReport,
             # Bound before anything is written: a port in use is bad input.
             links.enter_context(UdpGoTrigger(start.go_port, control.go))
             report.notice(f"a UDP datagram to port {start.go_port} gives Go")
+        if start is not None and start.rule == "operator_go" and request.realtime:
+            report.notice("each trial's traffic starts at the operator's Go: Enter on this "
+                          "terminal" + ("" if start.go_port is None else
+                                        f", or a UDP datagram to port {start.go_port}"))
         live = None if request.live is None else _live_address(request.live)
         if live is not None:
             report.notice(f"live channels for Foxglove at ws://{live[0]}:{live[1]} while a trial runs")
@@ -220,14 +224,15 @@ def run_session(request: SessionRequest, report: SessionReport,
                 if skip is not None:
                     rest.skip(plan, skip)
                     continue
+                if previous is not None and not control.ended:
+                    rest.between(previous[0], plan, previous[1])
+                if not control.ended:
+                    rest.hold_while_paused(plan)
                 if control.ended:
                     session.append("session_ended", by="operator", before_trial=plan.index)
                     report.notice(f"session ended by the operator before trial {plan.index}; "
                                   "run the same command again to go on")
                     break
-                if previous is not None:
-                    rest.between(previous[0], plan, previous[1])
-                rest.hold_while_paused(plan)
                 previous = plan, runs.run(plan, session_plan.folder, session)
             rest.write_notes()
             report.session_finished(session_plan.folder)

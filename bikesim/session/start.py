@@ -72,7 +72,9 @@ class TrialStartGate(Component):
         if self.release is None:
             self.started_ns = 0  # nothing held: the traffic started with the trial
         if self.control is not None:
-            self.control.discard_go()  # a Go given between trials is not this trial's
+            # A Go or an abort given between trials is not this trial's.
+            self.control.discard_go()
+            self.control.abort_requested()
 
     def step(self, tick: int) -> None:
         control = self.control
