@@ -68,3 +68,36 @@ def test_a_pause_holds_the_next_trial_until_resumed(tmp_path: Path) -> None:
     pause = [datetime.fromisoformat(str(r["wall_time"])) for r in records[1:3]]
     assert (pause[1] - pause[0]).total_seconds() >= held
     assert [r["outcome"] for r in records if r["event"] == "trial_end"] == ["cleared"] * 2
+
+
+def test_a_break_until_go_lasts_until_the_operators_go(tmp_path: Path) -> None:
+    experiment = protocol_experiment(tmp_path, {
+        "blocks": [{"name": "first"}, {"name": "second"}],
+        "breaks": [{"after_block": "first", "until_go": True}]})
+    control = SessionControl()
+    folder = tmp_path / "runs" / "demo-realtime" / "P01"
+    held = 0.5  # s the operator waits before Go
+    given: list[datetime] = []
+
+    def go_once_resting() -> None:
+        deadline = time.monotonic() + 300
+        while not any(r["event"] == "rest_start" for r in _events(folder)) \
+                and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(held)
+        given.append(datetime.now(UTC))
+        control.go()
+
+    giver = threading.Thread(target=go_once_resting)
+    giver.start()
+    # A break is a paced session's: --pace 20 runs each trial at twenty times real time.
+    run_session(SessionRequest(experiment, out=tmp_path / "runs", pace=20.0), TerminalReport(),
+                control)
+    giver.join()
+    records = _events(folder)
+    names = [(r["event"], r.get("kind"), r.get("trial")) for r in records[1:]]
+    assert names == [("trial_start", None, 1), ("trial_end", None, 1),
+                     ("rest_start", "break", None), ("rest_end", "break", None),
+                     ("trial_start", None, 2), ("trial_end", None, 2)]
+    ended = datetime.fromisoformat(str(records[4]["wall_time"]))
+    assert ended >= given[0]  # not before the Go

@@ -85,6 +85,11 @@ def _skips(records: list[dict[str, Any]]) -> list[tuple[int, int]]:
     return [(r["trial"], r["met_at"]) for r in records if r["event"] == "trial_skipped"]
 
 
+def _plan_hash(printed: str) -> str:
+    return next(line.split(": ")[1] for line in printed.splitlines()
+                if line.startswith("plan sha256: "))
+
+
 def test_a_practice_block_ends_at_its_criterion(tmp_path: Path) -> None:
     experiment = protocol_experiment(tmp_path, CRITERION)
     plan = run_cli("plan", experiment)
@@ -105,6 +110,17 @@ def test_a_practice_block_ends_at_its_criterion(tmp_path: Path) -> None:
     # Run again, the left trials count as done: nothing runs, nothing is written.
     assert "all 7 trials of P01 are done" in again.stdout, again.stdout
     assert _records(folder) == records
+    # The plan's hash covers the rule, not its outcome: the session's is the plan's, and
+    # another criterion is another plan, which the session refuses to mix with its own.
+    hashed = _plan_hash(plan.stdout)
+    assert records[0]["plan_sha256"] == hashed
+    other = dict(CRITERION, blocks=[dict(CRITERION["blocks"][0],  # type: ignore[index]
+                                         until={"cleared_in_a_row": 3, "max_trials": 6}),
+                                    CRITERION["blocks"][1]])  # type: ignore[index]
+    changed = protocol_experiment(tmp_path, other, name="other.yaml")
+    assert _plan_hash(run_cli("plan", changed).stdout) != hashed
+    refused = run_cli("run", changed, "--out", tmp_path / "runs")
+    assert refused.returncode == 2 and "the plan changed" in refused.stderr, refused.stderr
 
 
 def test_a_resume_after_a_kill_mid_block_reaches_the_same_decision(tmp_path: Path) -> None:
