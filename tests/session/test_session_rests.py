@@ -110,10 +110,11 @@ def test_a_practice_block_ends_at_its_criterion(tmp_path: Path) -> None:
     # Run again, the left trials count as done: nothing runs, nothing is written.
     assert "all 7 trials of P01 are done" in again.stdout, again.stdout
     assert _records(folder) == records
-    # The plan's hash covers the rule, not its outcome: the session's is the plan's, and
-    # another criterion is another plan, which the session refuses to mix with its own.
+    # The plan's hash covers the rule, not its outcome: the run above, after the criterion
+    # was met, resumed the session under its hash; another criterion is another plan,
+    # which the session refuses to mix with its own.
     hashed = _plan_hash(plan.stdout)
-    assert records[0]["plan_sha256"] == hashed
+    assert _plan_hash(run_cli("plan", experiment).stdout) == hashed
     other = dict(CRITERION, blocks=[dict(CRITERION["blocks"][0],  # type: ignore[index]
                                          until={"cleared_in_a_row": 3, "max_trials": 6}),
                                     CRITERION["blocks"][1]])  # type: ignore[index]
