@@ -30,10 +30,14 @@ SIMULATED_START = "at once (simulated)"
 """The summary's ``start.met`` of a run that is not paced in real time: it meets any rule
 at its first step."""
 
+SYNTHETIC_START = "at once (synthetic rider)"
+"""The summary's ``start.met`` of a real-time trial of the synthetic rider, which judges the
+lag at the trial's first step and so meets any rule there, as in a simulated run."""
 
-def start_at_once(rule: str) -> dict[str, object]:
+
+def start_at_once(rule: str, met: str = SIMULATED_START) -> dict[str, object]:
     """The summary's ``start`` of a trial whose traffic started with the trial."""
-    return {"rule": rule, "met": SIMULATED_START, "waited_s": 0.0, "go_monotonic_s": None,
+    return {"rule": rule, "met": met, "waited_s": 0.0, "go_monotonic_s": None,
             "tick0_monotonic_s": None}
 
 

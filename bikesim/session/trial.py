@@ -37,7 +37,13 @@ from bikesim.rig.component import RigHandlebar, RigPedal
 from bikesim.rig.handlebars.dc_motor import Eq28Decomposition
 from bikesim.rig.platform.component import PlatformComponent
 from bikesim.session.control import SessionControl
-from bikesim.session.start import START_WAIT_LIMIT, TrialStartGate, start_at_once
+from bikesim.session.start import (
+    SIMULATED_START,
+    START_WAIT_LIMIT,
+    SYNTHETIC_START,
+    TrialStartGate,
+    start_at_once,
+)
 from bikesim.sim.clock import seconds_to_ns
 from bikesim.sim.component import Component, TrialContext
 from bikesim.sim.events import EventLog, EventQueue
@@ -273,10 +279,11 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
     as they are written, for Foxglove (:class:`~bikesim.record.mcap.TrialWriter`).
     ``control``: the operator's Go and abort (:class:`SessionControl`).
 
-    Paced by a ``pacer``, a protocol's trial holds its traffic until its start rule is met
-    (:mod:`bikesim.session.start`); its designed times, its timeout and the summary's
-    designed arrivals then count from that moment. Any other run starts its traffic with
-    the trial, and a protocol's summary says so (``start.met``: ``at once (simulated)``)."""
+    Paced by a ``pacer`` and ridden with ``controls``, a protocol's trial holds its traffic
+    until its start rule is met (:mod:`bikesim.session.start`); its designed times, its
+    timeout and the summary's designed arrivals then count from that moment. Any other run
+    starts its traffic with the trial, and a protocol's summary says so (``start.met``:
+    ``at once (simulated)``, or ``at once (synthetic rider)`` in real time)."""
     experiment = loaded.experiment
     scenario = loaded.scenario
     clock = loaded.clock
@@ -331,7 +338,9 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
             # The file keeps the traffic's run-out after the trial: the arrivals the
             # measures take from it are then in the logged positions too.
             start = None if loaded.protocol is None else loaded.protocol.start_settings()
-            held = pacer is not None and start is not None
+            # The synthetic rider judges the lag at the trial's first step: only a
+            # participant's controls (a rig, a script) wait for the rule.
+            held = pacer is not None and start is not None and controls is not None
             traffic = GapControlledTraffic(simulation, scenario.crossings, vehicles, ego=ego,
                                            keeps_run_out=writer is not None, held=held)
             timeout_ns = seconds_to_ns(plan.timeout)
@@ -416,7 +425,8 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                                    end_ns / 1e9)
         summary.update({c.name: measures for c in components if (measures := c.measures())})
         if start is not None and not held:
-            summary["start"] = start_at_once(start.rule)
+            summary["start"] = start_at_once(start.rule, SIMULATED_START if pacer is None
+                                             else SYNTHETIC_START)
         elif start is None:
             summary.pop("start", None)  # listed trials have no start rule
         if pacer is not None:

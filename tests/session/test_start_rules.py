@@ -14,9 +14,11 @@ from typing import Any
 
 import pytest
 
+from bikesim.hil.component import ScriptedRider
 from bikesim.hil.connect import RigConnection
 from bikesim.hil.pacing import Pacer
 from bikesim.hil.protocol import DeviceLimits
+from bikesim.hil.script import load_script
 from bikesim.protocol.load import LoadedExperiment, load_experiment
 from bikesim.review.trial import open_trial
 from bikesim.session.control import OperatorAbort, SessionControl, UdpGoTrigger
@@ -37,8 +39,15 @@ ROLLING_SCRIPT = """time,pedal_torque,front_brake,rear_brake,handlebar_angle
 0.801,0,1,1,0
 2.5,0,1,1,0
 2.501,0,0,0,0
-8.0,0,0,0,0
-8.001,30,0,0,0
+4.2,0,0,0,0
+4.201,30,0,0,0
+"""
+# A rider who waits at the kerb until the traffic's first vehicles have passed (the Go
+# comes 1.5 s in), then rides across: a participant's controls, on the bus (no rig).
+WAITING_SCRIPT = """time,pedal_torque,front_brake,rear_brake,handlebar_angle
+0.0,0,0,0,0
+3.6,0,0,0,0
+3.601,30,0,0,0
 """
 
 
@@ -75,6 +84,7 @@ def test_a_rider_who_rolls_at_first_gets_no_traffic_until_settled_at_the_kerb(tm
         result = run_trial(loaded, plan, "P01", tmp_path / "trial.mcap",
                            pacer=Pacer(loaded.clock.dt), controls=connection.rider)
     assert result.error is None, result.summary["reason"]
+    assert result.summary["outcome"] == "cleared"
     view = open_trial(tmp_path / "trial.mcap")
     start = next(e for e in view.events if e["kind"] == "traffic_start")["t"]
     assert view.summary["start"]["waited_s"] == pytest.approx(start)
@@ -94,17 +104,21 @@ def test_a_rider_who_rolls_at_first_gets_no_traffic_until_settled_at_the_kerb(tm
 
 
 def _realtime_go(folder: Path, give_go: Any) -> tuple[TrialResult, float]:
-    """A real-time trial of the synthetic rider under ``operator_go``; ``give_go(control)``
+    """A real-time trial of a scripted rider under ``operator_go``; ``give_go(control)``
     runs on a thread of its own and returns when it gave Go. Returns the result and the
     Go's time [s, ``time.monotonic()``] as the giver took it."""
     loaded = _loaded(folder, {"rule": "operator_go", "go_port": None})
     plan = loaded.trials_for("P01")[0]
     warm_up(loaded, plan, "P01")
+    script = folder / "waiting.csv"
+    script.write_text(WAITING_SCRIPT)
+    rider, link = load_script(script), loaded.experiment.rig.link  # type: ignore[union-attr]
     control = SessionControl()
     given: list[float] = []
     giver = threading.Thread(target=lambda: given.append(give_go(control)))
     giver.start()
     result = run_trial(loaded, plan, "P01", folder / "trial.mcap", pacer=Pacer(loaded.clock.dt),
+                       controls=lambda wiring, dt: ScriptedRider(rider, link, dt, wiring),
                        control=control)
     giver.join()
     return result, given[0]
@@ -112,6 +126,7 @@ def _realtime_go(folder: Path, give_go: Any) -> tuple[TrialResult, float]:
 
 def _check_started_within_a_step_of_go(result: TrialResult, go_monotonic: float) -> None:
     assert result.error is None, result.summary["reason"]
+    assert result.summary["outcome"] == "cleared"
     assert result.path is not None
     view = open_trial(result.path)
     start = next(e for e in view.events if e["kind"] == "traffic_start")["t"]
@@ -161,6 +176,21 @@ def test_a_udp_datagram_is_a_go(tmp_path: Path) -> None:
     go = result.summary["start"]["go_monotonic_s"]
     assert 0.0 <= go - sent < 0.05  # the datagram's trip and the receiving thread's wake-up
     _check_started_within_a_step_of_go(result, go)
+
+
+def test_the_synthetic_rider_meets_the_rule_at_once_in_real_time_and_the_file_says_so(
+        tmp_path: Path) -> None:
+    loaded = _loaded(tmp_path, {"rule": "operator_go"})
+    plan = loaded.trials_for("P01")[0]
+    simulated = run_trial(loaded, plan, "P01", None)
+    assert simulated.summary["start"]["met"] == "at once (simulated)"
+    warm_up(loaded, plan, "P01")
+    paced = run_trial(loaded, plan, "P01", tmp_path / "trial.mcap", pacer=Pacer(loaded.clock.dt),
+                      control=SessionControl())  # no Go is ever given
+    assert paced.summary["start"]["met"] == "at once (synthetic rider)"
+    assert paced.summary["start"]["waited_s"] == 0.0
+    assert paced.summary["outcome"] == simulated.summary["outcome"] == "cleared"
+    _check_stream_runs_from(paced.summary, 0.0)
 
 
 def test_a_udp_go_port_in_use_is_refused_in_one_line(tmp_path: Path) -> None:
