@@ -3,8 +3,11 @@ operator's pause and notes, and the trials an adaptive practice block leaves unr
 
 Everything here is written to ``session.jsonl`` (:mod:`bikesim.record.session`):
 
-- ``rest_start``/``rest_end`` around a rest (``kind``: ``interval``, ``break`` or
-  ``pause``; ``seconds`` [s] planned, or ``until_go``);
+- ``rest_start`` when a rest begins (``kind``: ``interval``, ``break`` or ``pause``;
+  ``seconds`` [s] planned, or ``until_go``), and ``rest_end`` when a rest of no set length
+  (a pause, a break until Go) ends; a timed rest ends with the next ``trial_start``, which
+  follows its ``seconds`` after the previous ``trial_end`` (to the millisecond, bar the
+  log's own write);
 - ``note`` for each of the operator's notes, with ``given_at`` (UTC, ISO 8601, when the
   operator gave it; ``wall_time`` is when it was written);
 - ``trial_skipped`` for a trial of an adaptive practice block whose criterion was met
@@ -151,7 +154,7 @@ class Rest:
             self.write_notes()
         while datetime.now(UTC) < deadline and not control.ended:
             pass
-        self.session.append("rest_end", kind=kind, after_trial=before.index)
+        # No rest_end: the next trial_start is its end, and an fsync here would delay it.
 
     def _show(self, seconds_left: float | None, message: str | None) -> None:
         if self.view is not None:

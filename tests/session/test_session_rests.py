@@ -55,8 +55,7 @@ def test_the_inter_trial_interval_and_a_break_are_kept_in_real_time(tmp_path: Pa
     # Between blocks the break takes the place of the interval.
     assert rest == pytest.approx(BREAK, abs=TOLERANCE), rest
     kinds = [(r["event"], r.get("kind")) for r in records if r["event"].startswith("rest_")]
-    assert kinds == [("rest_start", "interval"), ("rest_end", "interval"),
-                     ("rest_start", "break"), ("rest_end", "break")]
+    assert kinds == [("rest_start", "interval"), ("rest_start", "break")]
 
 
 # A practice block of one stream run under two timeouts: in 3 s the synthetic rider (it
