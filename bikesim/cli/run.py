@@ -4,7 +4,6 @@ one with, on the terminal."""
 from __future__ import annotations
 
 import sys
-import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -56,21 +55,13 @@ def run(
 ) -> None:
     """Run the experiment's trials for one participant and print a results row per trial.
 
-    Run again after a crash, a kill or Ctrl-C, it resumes at the first unfinished trial.
-    On a terminal, a line typed is the operator's command: Enter alone (or g) is Go, p
-    pauses after this trial, r resumes, a aborts the trial, q ends the session after this
-    trial, and n TEXT writes a note to session.jsonl."""
-    from bikesim.session.control import SessionControl, read_commands
+    Run again after a crash, a kill or Ctrl-C, it resumes at the first unfinished trial."""
+    from bikesim.session.control import terminal_control
     from bikesim.session.runner import SessionRequest, run_session
 
     request = SessionRequest(file, participant, out, pace, new_session, realtime, rig,
                              rehearsal_watchdog_ms, view, live)
-    control = SessionControl()
-    if sys.stdin.isatty():
-        # The operator's keys: Enter (Go), p, r, a, q, n TEXT (bikesim.session.control).
-        threading.Thread(target=read_commands, args=(sys.stdin, control), daemon=True,
-                         name="bikesim-terminal-keys").start()
-    guarded(lambda: run_session(request, TerminalReport(), control))
+    guarded(lambda: run_session(request, TerminalReport(), terminal_control(sys.stdin)))
 
 
 class TerminalReport:

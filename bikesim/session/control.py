@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from types import TracebackType
+from typing import TextIO
 
 from bikesim.errors import BikesimError
 
@@ -213,3 +214,13 @@ def read_commands(lines: Iterable[str], control: SessionControl) -> None:
             control.note(text[2:].strip())
         elif (action := actions.get(text.lower())) is not None:
             action()
+
+
+def terminal_control(stream: TextIO) -> SessionControl:
+    """A session's control that takes the operator's lines typed on ``stream``
+    (:data:`TERMINAL_COMMANDS`) from a thread of its own, when ``stream`` is a terminal."""
+    control = SessionControl()
+    if stream.isatty():
+        threading.Thread(target=read_commands, args=(stream, control), daemon=True,
+                         name="bikesim-terminal-keys").start()
+    return control
