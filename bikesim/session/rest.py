@@ -22,7 +22,7 @@ rest scene (``rest`` in docs/scene-protocol.md).
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -79,9 +79,13 @@ class Rest:
     """The session's rests and log records between trials (see the module)."""
 
     def __init__(self, protocol: ProtocolSettings | None, control: SessionControl,
-                 session: SessionLog, view: ViewServer | None, *, paced: bool) -> None:
+                 session: SessionLog, view: ViewServer | None, *, paced: bool,
+                 poll: Callable[[], object] = lambda: None) -> None:
         self.protocol, self.control, self.session, self.view = protocol, control, session, view
         self.paced = paced
+        self.poll = poll
+        """Called at every look while resting: where a source of commands that needs to be
+        read between trials (the console's messages) is read."""
         self._skipped = {record.get("trial") for record in read_session_log(session.path).records
                          if record["event"] == "trial_skipped"}
 
@@ -123,6 +127,7 @@ class Rest:
         self.session.append("rest_start", kind="pause", before_trial=upcoming.index)
         self._show(None, "Please wait")
         while control.paused and not control.ended:
+            self.poll()
             control.wait(POLL_S)
             self.write_notes()
         self.session.append("rest_end", kind="pause", before_trial=upcoming.index)
@@ -136,6 +141,7 @@ class Rest:
         self._show(None, rest.message or "Please wait")
         control.discard_go()
         while control.take_go() is None and not control.ended:
+            self.poll()
             control.wait(POLL_S)
             self.write_notes()
         self.session.append("rest_end", kind="break", after_block=before.block)
@@ -150,6 +156,8 @@ class Rest:
         while (left := (deadline - datetime.now(UTC)).total_seconds()) > FINAL_SPIN_S:
             if control.ended:
                 break
+            self.poll()
+            left = (deadline - datetime.now(UTC)).total_seconds()
             control.wait(min(POLL_S, left - FINAL_SPIN_S))
             self.write_notes()
         while datetime.now(UTC) < deadline and not control.ended:
