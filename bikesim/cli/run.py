@@ -63,11 +63,12 @@ def run(
     """Run the experiment's trials for one participant and print a results row per trial.
 
     Run again after a crash, a kill or Ctrl-C, it resumes at the first unfinished trial."""
+    from bikesim.session.control import terminal_control
     from bikesim.session.runner import SessionRequest, run_session
 
     request = SessionRequest(file, participant, out, pace, new_session, realtime, rig,
                              rehearsal_watchdog_ms, view, live, console=console)
-    guarded(lambda: run_session(request, TerminalReport()))
+    guarded(lambda: run_session(request, TerminalReport(), terminal_control(sys.stdin)))
 
 
 class TerminalReport:

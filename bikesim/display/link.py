@@ -206,7 +206,7 @@ class ViewServer:
         return self.send_frame(data)
 
     def send_control(self, message: Message) -> bool:
-        """Send a world, end or session message; False when the server is gone."""
+        """Send a world, end, rest or session message; False when the server is gone."""
         process = self.process
         if process is None or process.stdin is None or process.poll() is not None:
             return False
