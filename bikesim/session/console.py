@@ -39,7 +39,7 @@ status line is redrawn (:data:`bikesim.hil.operator.REDRAW_PERIOD_S`)."""
 class OperatorControl(Protocol):
     """What the operator's commands act on: the session's control."""
 
-    def go(self) -> None: ...
+    def go(self, at: float | None = None) -> None: ...
 
     def pause_after_trial(self) -> None: ...
 
@@ -63,6 +63,11 @@ def apply_operator_command(message: Message, control: OperatorControl) -> bool:
         if not isinstance(text, str):
             return False
         control.note(text)
+        return True
+    if command == "go":
+        # The server stamped the press on this machine's monotonic clock (docs/scene-protocol.md).
+        stamp = message.get("mono_ns")
+        control.go(stamp / 1e9 if isinstance(stamp, int) else None)
         return True
     getattr(control, command)()
     return True
@@ -107,7 +112,10 @@ class ConsoleStatus(Component):
 
     def __init__(self, view: ViewServer, plan: TrialPlan, vehicles: Sequence[PlannedVehicle],
                  pacer: Pacer | None, link: LinkStats | None, stream: SceneStream | None) -> None:
-        super().__init__(STATUS_PERIOD_S)
+        # A whole number of the scene stream's frames, so that the master's hyperperiod
+        # (the periods' least common multiple) stays that of the trial without a console.
+        super().__init__(STATUS_PERIOD_S if stream is None else
+                         stream.period_s * max(1, round(STATUS_PERIOD_S / stream.period_s)))
         self.view, self.trial = view, plan.index
         self.gaps = designed_gaps(vehicles)
         self.pacer, self.link, self.stream = pacer, link, stream

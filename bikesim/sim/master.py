@@ -102,9 +102,17 @@ class Master:
                 ticks = [t and w for t, w in zip(ticks, woken, strict=True)]
             due[component.name] = ticks
         self._schedule = [[c.step for c in self.components if due[c.name][k]] for k in range(hyper)]
+        # Ticks from each tick of the hyperperiod to the next with any step, cyclically, in
+        # (0, hyper]: one backward pass, as a hyperperiod runs to thousands of ticks (a 60 Hz
+        # view beside a 4 Hz console at 1 kHz: 4250) and is rebuilt whenever a rest changes.
+        self._idle = [EventQueue.NEVER] * hyper
         busy = [k for k in range(hyper) if self._schedule[k]]
-        self._idle = [min(((b - k) % hyper or hyper) for b in busy) if busy else EventQueue.NEVER
-                      for k in range(hyper)]
+        if busy:
+            next_busy = busy[0] + hyper
+            for k in range(hyper - 1, -1, -1):
+                self._idle[k] = next_busy - k
+                if self._schedule[k]:
+                    next_busy = k
         self._changed = False
 
     def run(self, max_ticks: int, *, pace: float | None = None,
