@@ -215,6 +215,7 @@ class LinkRider(Component):
         self._seq_newest: int | None = None
         self._stats_at_start = asdict(self.link.stats)
         self._drops_at_start = self.link.receive_drops()
+        self._drops_at_end: int | None = None
         self._valid_at = now
 
     def _failsafe(self, reason: str, now: int) -> FailsafeError:
@@ -266,6 +267,9 @@ class LinkRider(Component):
             sensor_seq=sensor_seq)
 
     def finish(self, ctx: TrialContext, end_tick: int) -> None:
+        # The buffer's drops are the trial's up to its last tick: after it, nothing reads the
+        # rig's packets until the next trial, and a full buffer then is no loss of the trial's.
+        self._drops_at_end = self.link.receive_drops()
         # Torques off at once, whatever ended the trial; the platform stays where it is until
         # home() brings it back along its limited return.
         held = (tuple(self.bus[PLATFORM_ACTUATOR_POSITION]) if self.wiring.platform else ())
@@ -298,9 +302,9 @@ class LinkRider(Component):
         ``first_seq`` and ``last_seq``, the sequence numbers the rig gave its packets from
         the first after the last one accepted before the trial to the newest the trial used;
         and ``lost``: those of them never received, with ``loss_share`` of those sent;
-        ``overflowed``: the datagrams the PC's own receive buffer dropped in the trial, this
-        loop having fallen behind (None where the system does not count them), which a
-        loss on the wire is not."""
+        ``overflowed``: the datagrams the PC's own receive buffer dropped in the trial (up to
+        its last tick), this loop having fallen behind (None where the system does not count
+        them), which a loss on the wire is not."""
         now = asdict(self.link.stats)
         counts = {name: now[name] - self._stats_at_start[name] for name in now}
         before, newest = self._seq_before, self._seq_newest
@@ -308,7 +312,7 @@ class LinkRider(Component):
         sent_by_rig = 0 if first is None or newest is None else (newest - first) % SEQ_MODULUS + 1
         # A corrupt packet was sent and arrived; an out-of-order one arrived, but late.
         lost = max(0, sent_by_rig - counts["accepted"] - counts["out_of_order"] - counts["corrupt"])
-        drops, drops_before = self.link.receive_drops(), self._drops_at_start
+        drops, drops_before = self._drops_at_end, self._drops_at_start
         overflowed = None if drops is None or drops_before is None else drops - drops_before
         return {"rig": self.address, "rate_hz": self.settings.rate_hz,
                 "watchdog": self.settings.watchdog, "rehearsal_watchdog": self.rehearsal, **counts,
