@@ -174,9 +174,11 @@ class SceneStream(Component):
         else:
             self.dropped += 1
         self.seq += 1
-        self._read_feedback()
+        self.read_feedback()
 
-    def _read_feedback(self) -> None:
+    def read_feedback(self) -> None:
+        """Take in what the renderers and the server reported since the last read
+        (non-blocking); operator commands among them go on to the view's sink."""
         for message in self.sink.feedback():
             kind = message.get("type")
             if kind == "drawn":
@@ -193,7 +195,7 @@ class SceneStream(Component):
         self.sink.send_control(end_message(end_tick, ctx.phases.outcome or "aborted"))
         deadline = time.monotonic() + FINAL_REPORTS_S
         while time.monotonic() < deadline:  # the last frames' reports are on their way
-            self._read_feedback()
+            self.read_feedback()
             time.sleep(0.01)
 
     def measures(self) -> dict[str, Any]:

@@ -55,7 +55,8 @@ class SessionControl:
       given (``event: note``); the session's loop writes it at its next look
       (between trials, or in a trial's wait), and before the session ends.
 
-    What the session's loop calls: :meth:`take_go` (consume a Go), :meth:`abort_requested`,
+    What the session's loop calls: :attr:`listen` (read a source that only the loop's own
+    thread reads), :meth:`take_go` (consume a Go), :meth:`abort_requested`,
     :meth:`wait` (sleep until a command or a time), :meth:`take_notes`, and the read-only
     properties :attr:`paused`, :attr:`ended` and :attr:`last_go`.
     """
@@ -68,13 +69,21 @@ class SessionControl:
         self._ended = False
         self._abort = False
         self._notes: list[Note] = []
+        self.listen: Callable[[], object] = lambda: None
+        """Called by the loop's thread at each of a trial's looks for a Go or an abort (every
+        traffic step, :class:`bikesim.session.start.TrialStartGate`), before it looks: the
+        console's commands arrive with the view's reports, which only the loop reads, so
+        during a trial the session sets this to the scene stream's reader and a Go pressed
+        on the console is taken at the next SUMO step, not at the next display frame."""
 
     # What the operator's sources call.
 
-    def go(self) -> None:
-        """Go (see the class); its time is ``time.monotonic()`` now."""
+    def go(self, at: float | None = None) -> None:
+        """Go (see the class), given at ``at`` [s, ``time.monotonic()``; None: now]: a source
+        that stamps the operator's press (the console's server) passes its stamp, so that
+        the file's Go is the press, not the moment the loop read it."""
         with self._changed:
-            now = time.monotonic()
+            now = time.monotonic() if at is None else at
             if self._go_at is None:
                 self._go_at = now
             self._last_go = now

@@ -391,9 +391,15 @@ class _Trials:
             from bikesim.hil.lab import lab_streams
 
             observers = (*observers, lab_streams(self.ridden, plan, self.participant, self.lab, pacer))
-        result = run_trial(self.ridden, plan, self.participant, path, pace=self.request.pace,
-                           pacer=pacer, controls=None if connection is None else connection.rider,
-                           observers=observers, live=self.live, control=self.control)
+        if self.view is not None:
+            # The console's Go and abort are taken at SUMO's period, not the display's.
+            self.control.listen = stream.read_feedback
+        try:
+            result = run_trial(self.ridden, plan, self.participant, path, pace=self.request.pace,
+                               pacer=pacer, controls=None if connection is None else connection.rider,
+                               observers=observers, live=self.live, control=self.control)
+        finally:
+            self.control.listen = lambda: None
         # Told before the log is appended to, so that a log that cannot be written still
         # leaves the operator the trial's timing.
         self.report.trial_finished(plan.index, result.summary)

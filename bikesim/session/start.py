@@ -82,6 +82,8 @@ class TrialStartGate(Component):
 
     def step(self, tick: int) -> None:
         control = self.control
+        if control is not None:
+            control.listen()
         if control is not None and control.abort_requested():
             raise OperatorAbort("aborted by the operator")
         if self.started_ns is not None:

@@ -46,7 +46,7 @@ class RecordingControl:
     def __init__(self) -> None:
         self.calls: list[tuple[str, ...]] = []
 
-    def go(self) -> None:
+    def go(self, at: float | None = None) -> None:
         self.calls.append(("go",))
 
     def pause_after_trial(self) -> None:
