@@ -64,14 +64,17 @@ class LiveRun:
 
 
 @contextmanager
-def live_run(experiment: Path, out: Path, *options: str) -> Iterator[LiveRun]:
+def live_run(experiment: Path, out: Path, *options: str, serve: str = "--view") -> Iterator[LiveRun]:
     """``bikesim run EXPERIMENT --out OUT --view 127.0.0.1:0 OPTIONS``, once it serves (its
-    first trial starts when a renderer has joined)."""
+    first trial starts when a renderer has joined); ``serve="--console"``: the console
+    alone, whose address is then :attr:`LiveRun.url`. Its stdin is empty, so the operator's
+    terminal keys are never read from the terminal running the tests."""
+    shown = "participant's view at" if serve == "--view" else "operator's console at"
     process = subprocess.Popen(
         [sys.executable, "-m", "bikesim", "run", str(experiment), "--out", str(out),
-         "--view", "127.0.0.1:0", *options],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env=dict(os.environ, COLUMNS="200"))
+         serve, "127.0.0.1:0", *options],
+        cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=dict(os.environ, COLUMNS="200"))
     lines: list[str] = []
     found = threading.Event()
 
@@ -79,7 +82,7 @@ def live_run(experiment: Path, out: Path, *options: str) -> Iterator[LiveRun]:
         assert process.stderr is not None
         for line in process.stderr:
             lines.append(line)
-            if "participant's view at" in line:
+            if shown in line:
                 found.set()
 
     reader = threading.Thread(target=read_stderr, daemon=True)
@@ -90,8 +93,8 @@ def live_run(experiment: Path, out: Path, *options: str) -> Iterator[LiveRun]:
         deadline = time.monotonic() + 60.0
         while not found.wait(0.1):
             if process.poll() is not None or time.monotonic() > deadline:
-                raise AssertionError(f"the run did not serve a view: {''.join(lines)}")
-        match = re.search(r"participant's view at (\S+)", "".join(lines))
+                raise AssertionError(f"the run did not serve {serve}: {''.join(lines)}")
+        match = re.search(shown + r" (\S+)", "".join(lines))
         assert match is not None
         yield LiveRun(process, match.group(1), lines)
     finally:

@@ -3,37 +3,14 @@ anything is written; one that can shows a real session, its plan, its status and
 
 from __future__ import annotations
 
-import os
-import re
-import socket
-import subprocess
-import sys
-import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 
-from tests.conftest import DEMO, ROOT, run_cli
+from tests.conftest import DEMO, run_cli
 from tests.display.browser import BrowserPage, chromium, open_page
-from tests.display.live_run import one_trial_experiment
+from tests.display.live_run import live_run, one_trial_experiment
 
 __all__ = ["chromium", "open_page"]  # the fixtures
-
-
-def test_the_consoles_port_in_use_is_refused_before_anything_is_written(tmp_path: Path) -> None:
-    taken = socket.create_server(("127.0.0.1", 0))
-    try:
-        port = taken.getsockname()[1]
-        result = run_cli("run", DEMO, "--out", tmp_path / "runs", "--pace", "1",
-                         "--console", f"127.0.0.1:{port}")
-    finally:
-        taken.close()
-    assert result.returncode == 2, result.stderr
-    assert "Traceback" not in result.stderr
-    (line,) = result.stderr.strip().splitlines()
-    assert f"--console: '127.0.0.1:{port}': cannot listen there" in line
-    assert result.stdout == ""
-    assert not (tmp_path / "runs").exists()
 
 
 def test_a_console_beside_a_view_or_with_no_pace_is_refused(tmp_path: Path) -> None:
@@ -54,22 +31,10 @@ def test_a_console_alone_shows_a_real_session_as_it_runs(
     """No participant's view: the trial starts without waiting for one, and the console gets
     the plan, the status with the designed gaps and the loop's timing, and the frames."""
     experiment = one_trial_experiment(tmp_path)
-    process = subprocess.Popen(
-        [sys.executable, "-m", "bikesim", "run", str(experiment), "--out", str(tmp_path / "runs"),
-         "--pace", "0.5", "--console", "127.0.0.1:0"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env=dict(os.environ, COLUMNS="200"))
-    lines: list[str] = []
-    assert process.stderr is not None
-    reader = threading.Thread(target=lambda: lines.extend(process.stderr or ()), daemon=True)
-    reader.start()
-    try:
-        deadline = time.monotonic() + 60
-        while not (found := re.search(r"operator's console at (\S+)", "".join(lines))):
-            assert process.poll() is None and time.monotonic() < deadline, "".join(lines)
-            time.sleep(0.05)
+    with live_run(experiment, tmp_path / "runs", "--pace", "0.5", serve="--console") as run:
+        lines = run.stderr
         assert "participant's view" not in "".join(lines)
-        page = open_page(found.group(1), {"width": 1280, "height": 720})
+        page = open_page(run.url, {"width": 1280, "height": 720})
         state = "window.bikesimConsole.state()"
         page.page.wait_for_function(f"{state}.role === 'driver' && {state}.session !== null",
                                     timeout=60_000)
@@ -91,8 +56,4 @@ def test_a_console_alone_shows_a_real_session_as_it_runs(
         assert page.errors == []
         done = page.evaluate(state)["session"]["trials"][0]
         assert done["outcome"] in ("cleared", "collision", "timeout")
-        assert process.wait(timeout=60) == 0, "".join(lines)
-    finally:
-        if process.poll() is None:
-            process.kill()
-        process.wait()
+        assert run.wait(timeout=60) == 0, "".join(lines)

@@ -5,21 +5,25 @@ from __future__ import annotations
 import socket
 from pathlib import Path
 
+import pytest
+
 from tests.conftest import DEMO, run_cli
 
 
-def test_a_port_in_use_is_refused_before_anything_is_written(tmp_path: Path) -> None:
+@pytest.mark.parametrize("option", ["--view", "--console"])
+def test_a_port_in_use_is_refused_before_anything_is_written(tmp_path: Path, option: str) -> None:
     taken = socket.create_server(("127.0.0.1", 0))
     try:
         port = taken.getsockname()[1]
         result = run_cli("run", DEMO, "--out", tmp_path / "runs", "--pace", "1",
-                         "--view", f"127.0.0.1:{port}")
+                         option, f"127.0.0.1:{port}")
     finally:
         taken.close()
     assert result.returncode == 2, result.stderr
     assert "Traceback" not in result.stderr
     (line,) = result.stderr.strip().splitlines()
-    assert f"--view: '127.0.0.1:{port}': cannot listen there" in line
+    assert f"{option}: '127.0.0.1:{port}': cannot listen there" in line
+    assert result.stdout == ""
     assert not (tmp_path / "runs").exists()
 
 

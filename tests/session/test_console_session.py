@@ -7,11 +7,6 @@ waits. A note typed in between lands in ``session.jsonl``. Everything runs in re
 
 from __future__ import annotations
 
-import os
-import re
-import subprocess
-import sys
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -23,7 +18,8 @@ import pytest
 from bikesim.protocol.load import load_experiment
 from bikesim.review.trial import open_trial
 from tests.display.browser import BrowserPage, chromium, open_page
-from tests.hil.virtual import ROOT, virtual_rig
+from tests.display.live_run import live_run
+from tests.hil.virtual import virtual_rig
 from tests.session.protocols import protocol_experiment
 
 __all__ = ["chromium", "open_page"]  # the fixtures
@@ -58,40 +54,24 @@ def test_the_console_starts_notes_and_aborts_a_real_time_session_on_the_virtual_
         "start": "operator_go", "blocks": [{"name": "main", "repetitions": 2}]})
     script = tmp_path / "waiting.csv"
     script.write_text(WAITING_SCRIPT)
-    with virtual_rig(tmp_path, "--rider", str(script)) as rig:
-        process = subprocess.Popen(
-            [sys.executable, "-m", "bikesim", "run", str(experiment), "--realtime",
-             "--rig", rig.address, "--rehearsal-watchdog-ms", "250",
-             "--console", "127.0.0.1:0"],
-            cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            text=True, env=dict(os.environ, COLUMNS="200"))
-        lines: list[str] = []
-        reader = threading.Thread(target=lambda: lines.extend(process.stderr or ()), daemon=True)
-        reader.start()
-        try:
-            deadline = time.monotonic() + 120
-            while not (found := re.search(r"operator's console at (\S+)", "".join(lines))):
-                assert process.poll() is None and time.monotonic() < deadline, "".join(lines)
-                time.sleep(0.05)
-            page = open_page(found.group(1), {"width": 1280, "height": 720})
-            page.page.wait_for_function(f"{STATE}.role === 'driver'", timeout=60_000)
-            _wait_for_trial_running(page, 1)
-            time.sleep(GO_AFTER)
-            page.page.click('button[data-command="go"]')
-            page.page.fill("#note-text", NOTE)
-            page.page.keyboard.press("Enter")
-            _wait_for_trial_running(page, 2)
-            time.sleep(GO_AFTER)
-            page.page.click('button[data-command="abort_trial"]')
-            page.page.wait_for_function(f"{STATE}.session.trials[1].state === 'done'",
-                                        timeout=60_000)
-            assert page.errors == []
-            # The session stops after an aborted trial, as after any: exit 1, its file kept.
-            assert process.wait(timeout=60) == 1, "".join(lines)
-        finally:
-            if process.poll() is None:
-                process.kill()
-            process.wait()
+    with virtual_rig(tmp_path, "--rider", str(script)) as rig, \
+            live_run(experiment, tmp_path / "runs", "--realtime", "--rig", rig.address,
+                     "--rehearsal-watchdog-ms", "250", serve="--console") as run:
+        page = open_page(run.url, {"width": 1280, "height": 720})
+        page.page.wait_for_function(f"{STATE}.role === 'driver'", timeout=60_000)
+        _wait_for_trial_running(page, 1)
+        time.sleep(GO_AFTER)
+        page.page.click('button[data-command="go"]')
+        page.page.fill("#note-text", NOTE)
+        page.page.keyboard.press("Enter")
+        _wait_for_trial_running(page, 2)
+        time.sleep(GO_AFTER)
+        page.page.click('button[data-command="abort_trial"]')
+        page.page.wait_for_function(f"{STATE}.session.trials[1].state === 'done'",
+                                    timeout=60_000)
+        assert page.errors == []
+        # The session stops after an aborted trial, as after any: exit 1, its file kept.
+        assert run.wait(timeout=60) == 1, "".join(run.stderr)
     commands = rig.commands  # read back once the rig has stopped
     [folder] = tmp_path.glob("runs/*/P01")
 
