@@ -122,7 +122,8 @@ def analyze(
     json_file: Annotated[Path | None, typer.Option(
         "--json", help="Write every estimate, under stable keys, to this JSON file.")] = None,
     covariate: Annotated[list[str] | None, typer.Option(
-        help="A numeric column of the results to add to the Cox model of waiting (repeatable).")
+        help="A numeric column of the results (a lane number, an age…) to add to the mixed-effects "
+             "model of acceptance and the Cox model of waiting (repeatable).")
     ] = None,
 ) -> None:
     """Gap acceptance by group: acceptance curves, critical gaps (mixed-effects logistic,
@@ -150,7 +151,8 @@ def report(
     practice: Annotated[bool, typer.Option(
         "--practice", help="Include practice trials (left out by default).")] = False,
     covariate: Annotated[list[str] | None, typer.Option(
-        help="A numeric column of the results to add to the Cox model of waiting (repeatable).")
+        help="A numeric column of the results (a lane number, an age…) to add to the mixed-effects "
+             "model of acceptance and the Cox model of waiting (repeatable).")
     ] = None,
 ) -> None:
     """One self-contained HTML file with the analysis: figures, tables, methods with their

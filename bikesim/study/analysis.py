@@ -213,9 +213,11 @@ def group_labels(frame: pd.DataFrame) -> pd.Series[str]:
 
 # --- judgements and the acceptance curve ------------------------------------------------
 
-def judgements(frame: pd.DataFrame) -> pd.DataFrame:
+def judgements(frame: pd.DataFrame, covariates: Sequence[str] = ()) -> pd.DataFrame:
     """One row per judged gap: ``participant``, ``group``, ``trial``, ``gap`` [s] and
-    ``accepted`` (1 if the rider took it, else 0), trials and gaps in the frame's order.
+    ``accepted`` (1 if the rider took it, else 0), trials and gaps in the frame's order,
+    and each column of ``covariates`` as a number (its trial's value; NaN where it is not
+    one).
 
     Open-ended gaps (NaN or +∞: no vehicle closed them) have no size and are left out: an
     accepted one tells nothing about where acceptance rises, and a rejected one only
@@ -237,6 +239,8 @@ def judgements(frame: pd.DataFrame) -> pd.DataFrame:
         "trial": frame["trial"].to_numpy()[rows][sized],
         "gap": gap[sized],
         "accepted": np.concatenate([np.empty(0, np.bool_), *flags]).astype(np.int64)[sized],
+        **{name: pd.to_numeric(frame[name], errors="coerce").to_numpy(np.float64)[rows][sized]
+           for name in covariates},
     })
 
 
@@ -407,10 +411,10 @@ def _logistic(group: str, part: pd.DataFrame, equal_weights: bool) -> _Logistic:
     return _Logistic(group, participants, len(gap), fit, note)
 
 
-def _by_group(frame: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """The judgements of each group of ``frame``, in sorted order; a group none of whose
-    trials judged a gap has an empty table."""
-    table = judgements(frame)
+def _by_group(frame: pd.DataFrame, covariates: Sequence[str] = ()) -> list[tuple[str, pd.DataFrame]]:
+    """The judgements of each group of ``frame`` (with ``covariates``), in sorted order; a
+    group none of whose trials judged a gap has an empty table."""
+    table = judgements(frame, covariates)
     return [(str(group), table[table["group"] == group])
             for group in sorted(group_labels(frame).unique())]
 
@@ -485,14 +489,17 @@ GLMM_DRAWS = 20000
 """Draws from the approximate posterior that give each credible interval."""
 
 
-def _mixed(part: pd.DataFrame, seed: int) -> dict[str, Any]:
+def _mixed(part: pd.DataFrame, seed: int, covariates: Sequence[str] = ()) -> dict[str, Any]:
     row: dict[str, Any] = {"n_participants": int(part["participant"].nunique()),
                            "n_judgements": len(part), "median": math.nan, "ci_low": math.nan,
                            "ci_high": math.nan, "between_sd": math.nan, "sd_low": math.nan,
                            "sd_high": math.nan, "decision_noise": math.nan, "note": ""}
+    part = part.dropna(subset=list(covariates))
     gap = part["gap"].to_numpy(np.float64)
     accepted = part["accepted"].to_numpy(np.int64)
     row["note"] = _why_no_logistic(gap, accepted)
+    if not row["note"] and any(part[name].nunique() < 2 for name in covariates):
+        row["note"] = _not_estimable("a covariate does not vary within the group")
     if not row["note"] and row["n_participants"] < 2:
         row["note"] = _not_estimable("a spread between participants needs two or more of them")
     if row["note"]:
@@ -504,7 +511,10 @@ def _mixed(part: pd.DataFrame, seed: int) -> dict[str, Any]:
     # which the mean-field approximation (independent factors) assumes.
     centre = float(gap.mean())
     codes = pd.factorize(part["participant"])[0]
-    exog = np.column_stack([np.ones_like(gap), gap - centre])
+    # Covariates centred too: β0 is then the log-odds at the group's mean covariates.
+    exog = np.column_stack([np.ones_like(gap), gap - centre,
+                            *(part[name].to_numpy(np.float64) - part[name].mean()
+                              for name in covariates)])
     exog_vc = sparse.csr_matrix((np.ones(len(gap)), (np.arange(len(gap)), codes)),
                                 shape=(len(gap), int(codes.max()) + 1))
     model = BinomialBayesMixedGLM(accepted, exog, exog_vc, np.zeros(exog_vc.shape[1], np.int64),
@@ -523,33 +533,38 @@ def _mixed(part: pd.DataFrame, seed: int) -> dict[str, Any]:
     if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(sd))):
         row["note"] = _not_estimable("the variational fit gave no finite posterior")
         return row
-    draws = np.random.default_rng(seed).normal(mean, sd, size=(GLMM_DRAWS, 3))
+    draws = np.random.default_rng(seed).normal(mean, sd, size=(GLMM_DRAWS, len(mean)))
     slope = draws[:, 1]
     if mean[1] <= 0.0 or float(np.mean(slope <= 0.0)) > ALPHA / 2.0:
         row["note"] = _not_estimable("acceptance does not clearly rise with the gap (slope ≤ 0 "
                                      "within the credible interval)")
         return row
     medians = centre - draws[:, 0] / slope
-    spreads = np.exp(draws[:, 2]) / slope
+    spreads = np.exp(draws[:, -1]) / slope
     quantiles = (100.0 * ALPHA / 2.0, 100.0 * (1.0 - ALPHA / 2.0))
     row.update(median=centre - float(mean[0] / mean[1]),
-               between_sd=float(math.exp(mean[2]) / mean[1]),
+               between_sd=float(math.exp(mean[-1]) / mean[1]),
                decision_noise=float(1.0 / mean[1]))
     row["ci_low"], row["ci_high"] = (float(q) for q in np.percentile(medians, quantiles))
     row["sd_low"], row["sd_high"] = (float(q) for q in np.percentile(spreads, quantiles))
     return row
 
 
-def mixed_critical_gap(frame: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
+def mixed_critical_gap(frame: pd.DataFrame, seed: int = 0,
+                       covariates: Sequence[str] = ()) -> pd.DataFrame:
     """Each group's median critical gap and the spread of critical gaps between its
     participants, from a logistic regression with a random intercept per participant (a
     generalized linear mixed model, GLMM).
 
-    Model, per group: ``logit P(accept) = β0 + u_i + β1·(gap − ḡ)`` [gap, ḡ in s, β1 in
-    1/s], ḡ the group's mean gap judged, ``u_i ~ N(0, τ²)`` for participant i. Participant
-    i takes a gap half the time at ``t_i = ḡ − (β0 + u_i)/β1``, so the median participant's
-    critical gap is ``ḡ − β0/β1`` [s] and the SD of the critical gaps between participants
-    is ``τ/β1`` [s]; ``1/β1`` [s] is the decision noise, the logistic scale of one rider's
+    Model, per group (the groups are ``group``, which ``--by`` sets to any column):
+    ``logit P(accept) = β0 + u_i + β1·(gap − ḡ) + Σ γ_k·(x_k − x̄_k)`` [gap, ḡ in s, β1 in
+    1/s], ḡ the group's mean gap judged, ``u_i ~ N(0, τ²)`` for participant i, ``x_k`` each
+    numeric column of ``covariates`` (a trial's lane number, the participant's age…)
+    centred on its mean over the group's judgements (``x̄_k``). Participant i takes a gap half the time at
+    ``t_i = ḡ − (β0 + u_i)/β1`` at the mean covariates, so the median participant's
+    critical gap there is ``ḡ − β0/β1`` [s] and the SD of the critical gaps between
+    participants is ``τ/β1`` [s] (a covariate's γ_k/β1 [s per unit] is how far it moves a
+    critical gap); ``1/β1`` [s] is the decision noise, the logistic scale of one rider's
     choices (:class:`bikesim.riders.critical_gap.GapJudge` draws its choices so). A random
     slope is not fitted: with the ten or so gaps a participant judges it is seldom
     identified.
@@ -573,7 +588,12 @@ def mixed_critical_gap(frame: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
     Blei, D. M., Kucukelbir, A. and McAuliffe, J. D. (2017). Variational inference: a review
     for statisticians. Journal of the American Statistical Association 112(518), 859–877.
     """
-    rows = [{"group": group, **_mixed(part, seed)} for group, part in _by_group(frame)]
+    for name in covariates:
+        if name not in frame.columns:
+            raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
+                             field="covariate", value=name, has_value=True)
+    rows = [{"group": group, **_mixed(part, seed, covariates)}
+            for group, part in _by_group(frame, covariates)]
     return pd.DataFrame(rows, columns=["group", "n_participants", "n_judgements", "median",
                                        "ci_low", "ci_high", "between_sd", "sd_low", "sd_high",
                                        "decision_noise", "note"])
@@ -1235,7 +1255,8 @@ def estimates(frame: pd.DataFrame, seed: int = 0, covariates: Sequence[str] = ()
 
     A results table without ``start_moving`` and ``duration`` has no ``waiting`` numbers;
     ``not_estimable["waiting"]`` says so. ``mixed``, when given, is
-    ``mixed_critical_gap(frame, seed)`` computed already (the slowest of the fits).
+    ``mixed_critical_gap(frame, seed, covariates)`` computed already (the slowest of the
+    fits).
     """
     notes: dict[str, str] = {}
 
@@ -1252,7 +1273,7 @@ def estimates(frame: pd.DataFrame, seed: int = 0, covariates: Sequence[str] = ()
         return values
 
     if mixed is None:
-        mixed = mixed_critical_gap(frame, seed)
+        mixed = mixed_critical_gap(frame, seed, covariates)
     result: dict[str, Any] = {"critical_gap": {
         "glmm": by_group(mixed, "critical_gap.glmm", ("median", "ci_low", "ci_high")),
         "gee": by_group(logistic_critical_gap(frame), "critical_gap.gee",

@@ -307,7 +307,7 @@ def _not_estimable(estimates: dict[str, Any], frame: pd.DataFrame) -> list[tuple
 def render(study: Study, seed: int = 0, covariates: Sequence[str] = ()) -> str:
     """The report of ``study`` as one HTML document (``seed`` draws the GLMM's intervals)."""
     frame = study.frame
-    mixed = analysis.mixed_critical_gap(frame, seed)
+    mixed = analysis.mixed_critical_gap(frame, seed, covariates)
     estimates = analysis.estimates(frame, seed, covariates, mixed)
     report = analysis.analysis_report(frame)
     has_waits = all(column in frame.columns for column in analysis.WAITING_COLUMNS)

@@ -53,7 +53,7 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
                  report["logistic_critical_gap"],
                  {"group": "group", "n_participants": "participants", "n_judgements": "judged",
                   "t_c": "t_c", "ci_low": "95 % low", "ci_high": "95 % high", "note": "note"})
-    mixed = analysis.mixed_critical_gap(frame, seed)
+    mixed = analysis.mixed_critical_gap(frame, seed, covariates)
     yield _table("critical gap, mixed-effects logistic regression (random intercept per "
                  "participant; 95 % credible intervals of the variational posterior) [s]", mixed,
                  {"group": "group", "n_participants": "participants", "median": "median",

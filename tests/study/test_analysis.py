@@ -633,3 +633,46 @@ def test_the_kaplan_meier_median_is_the_product_limit_one(waits: list[tuple[int,
         assert math.isnan(row["median"]) and row["note"].startswith("not estimable")
     else:
         assert row["median"] == expected, (row.to_dict(), expected)
+
+
+def test_the_mixed_model_takes_a_covariate_out_of_the_spread_between_participants() -> None:
+    """Younger riders need longer gaps: each participant's critical gap is
+    ``3.0·exp(SIGMA·z) − 0.2·(age − 9)`` [s], ages uniform on 6–12 years. With ``age`` as a
+    covariate the median (at the judgements' mean age) covers the drawn participants' there and the SD between participants
+    covers the spread of what age leaves (the drawn ``3.0·exp(SIGMA·z)``); without it, age's
+    spread is counted between participants, and the SD is larger."""
+    rng = np.random.default_rng(5)
+    rows: list[dict[str, Any]] = []
+    residual: list[float] = []
+    for i in range(150):
+        age = float(rng.uniform(6.0, 12.0))
+        own = 3.0 * math.exp(SIGMA * rng.standard_normal())
+        residual.append(own)
+        critical = own - 0.2 * (age - 9.0)
+        for trial in range(12):
+            judged: list[float] = []
+            taken: list[bool] = []
+            for gap in rng.permutation(GAPS):
+                take = bool(rng.random() < 1.0 / (1.0 + math.exp(-(gap - critical) / SCALE)))
+                judged.append(float(gap))
+                taken.append(take)
+                if take:
+                    break
+            rows.append({"participant": f"P{i:03d}", "group": "A", "trial": trial, "age": age,
+                         "gaps_judged": judged, "gaps_accepted": taken})
+    frame = pd.DataFrame(rows)
+    with_age = by_group(analysis.mixed_critical_gap(frame, covariates=["age"]))["A"]
+    without = by_group(analysis.mixed_critical_gap(frame))["A"]
+    # The drawn participants' median, at the mean age over the judgements (the model
+    # centres the covariate there: a younger rider lets more gaps go, so judges more).
+    judged_age = analysis.judgements(frame, ["age"])["age"].mean()
+    truth = float(np.median(residual)) - 0.2 * (judged_age - 9.0)
+    assert with_age["ci_low"] <= truth <= with_age["ci_high"], with_age.to_dict()
+    drawn_sd = float(np.std(residual, ddof=1))
+    assert with_age["sd_low"] <= drawn_sd <= with_age["sd_high"], (drawn_sd, with_age.to_dict())
+    assert without["between_sd"] > with_age["sd_high"], (without.to_dict(), with_age.to_dict())
+
+
+def test_a_covariate_that_is_not_a_column_is_refused_by_the_mixed_model(pilot: pd.DataFrame) -> None:
+    with pytest.raises(InputError, match="is not a column of the results"):
+        analysis.mixed_critical_gap(pilot, covariates=["age"])
