@@ -24,6 +24,8 @@ if TYPE_CHECKING:
     from bikesim.sim.component import Component
 
 
+VIEW_HELP = ("Serve the participant's view at [HOST:]PORT/view (HOST: 127.0.0.1 unless given); "
+             "trials start once a browser shows it. Needs --realtime or --pace.")
 CONSOLE_HELP = ("Serve the operator's console at [HOST:]PORT/console without a participant's "
                 "view (with --view it is at --view's address). Bound to other than loopback, it "
                 "asks for the session's token, printed in its URL. Needs --realtime or --pace.")
@@ -53,9 +55,7 @@ def run(
         help="With --rig, for a rehearsal only: wait this many milliseconds for a sensor packet before "
              "the failsafe instead of the experiment's rig.link.watchdog, e.g. 200 on a loaded "
              "machine; recorded in each trial's summary (rig_link.watchdog).")] = None,
-    view: Annotated[str | None, typer.Option(help=(
-        "Serve the participant's view at [HOST:]PORT/view (HOST: 127.0.0.1 unless given); "
-        "trials start once a browser shows it. Needs --realtime or --pace."))] = None,
+    view: Annotated[str | None, typer.Option(help=VIEW_HELP)] = None,
     live: Annotated[str | None, typer.Option(help=(
         "Publish each trial's channels for Foxglove as it runs, at ws://[HOST:]PORT."))] = None,
     console: Annotated[str | None, typer.Option(help=CONSOLE_HELP)] = None,

@@ -638,9 +638,10 @@ def test_the_kaplan_meier_median_is_the_product_limit_one(waits: list[tuple[int,
 def test_the_mixed_model_takes_a_covariate_out_of_the_spread_between_participants() -> None:
     """Younger riders need longer gaps: each participant's critical gap is
     ``3.0·exp(SIGMA·z) − 0.2·(age − 9)`` [s], ages uniform on 6–12 years. With ``age`` as a
-    covariate the median (at the judgements' mean age) covers the drawn participants' there and the SD between participants
-    covers the spread of what age leaves (the drawn ``3.0·exp(SIGMA·z)``); without it, age's
-    spread is counted between participants, and the SD is larger."""
+    covariate the median (at the judgements' mean age) covers the drawn participants' median
+    there, and the SD between participants covers the spread of what age leaves (the drawn
+    ``3.0·exp(SIGMA·z)``); without it, age's spread is counted between participants, and the
+    SD is larger."""
     rng = np.random.default_rng(5)
     rows: list[dict[str, Any]] = []
     residual: list[float] = []
