@@ -41,7 +41,9 @@ def test_every_channel_is_written_as_its_table(trial: Path, tmp_path: Path, fmt:
                                                               for topic in view.topics)
     for topic in view.topics:
         path = folder / f"{table_name(topic)}.{fmt}"
-        written = pd.read_parquet(path) if fmt == "parquet" else pd.read_csv(path)
+        # round_trip: pandas' default float parser may miss the last bit of a written float.
+        written = (pd.read_parquet(path) if fmt == "parquet"
+                   else pd.read_csv(path, float_precision="round_trip"))
         table = view.table(topic)
         assert list(written.columns) == list(table.columns), topic
         assert len(written) == len(table), topic
