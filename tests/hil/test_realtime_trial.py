@@ -120,7 +120,10 @@ def test_a_realtime_trial_on_the_virtual_rig_matches_the_simulated_one(
     active = _active(rig.commands)
     assert max(c["pedal_brake_torque"] for c in active) > 0.0
     assert max(abs(x) for c in active for x in c["platform_setpoints"]) > 1e-4
-    assert rig.stats["round_trips"] > 0.9 * link["accepted"]
+    # Nearly every command the loop sent answered a sensor packet the rig had sent. (A
+    # loaded machine can let two packets arrive between two commands; the older then has
+    # no answer of its own, so the round trips are counted against the commands.)
+    assert rig.stats["round_trips"] > 0.9 * link["sent"], (link, rig.stats)
     # The file is the same file as in simulated mode, with the timing beside it.
     view = open_trial(realtime.path)  # type: ignore[arg-type]
     assert view.summary["outcome"] == "cleared"
