@@ -12,6 +12,8 @@ from bikesim.cli.common import guarded, stderr, stdout
 from bikesim.errors import InputError
 from bikesim.foundation.text import plural
 
+COVARIATE_HELP = ("A numeric column of the results (a lane number, an age…) to add to the "
+                  "mixed-effects model of acceptance and the Cox model of waiting (repeatable).")
 
 def batch(
     file: Annotated[Path, typer.Argument(help="Experiment YAML file with a population.")],
@@ -122,8 +124,7 @@ def analyze(
     json_file: Annotated[Path | None, typer.Option(
         "--json", help="Write every estimate, under stable keys, to this JSON file.")] = None,
     covariate: Annotated[list[str] | None, typer.Option(
-        help="A numeric column of the results (a lane number, an age…) to add to the mixed-effects "
-             "model of acceptance and the Cox model of waiting (repeatable).")
+        help=COVARIATE_HELP)
     ] = None,
 ) -> None:
     """Gap acceptance by group: acceptance curves, critical gaps (mixed-effects logistic,
@@ -151,8 +152,7 @@ def report(
     practice: Annotated[bool, typer.Option(
         "--practice", help="Include practice trials (left out by default).")] = False,
     covariate: Annotated[list[str] | None, typer.Option(
-        help="A numeric column of the results (a lane number, an age…) to add to the mixed-effects "
-             "model of acceptance and the Cox model of waiting (repeatable).")
+        help=COVARIATE_HELP)
     ] = None,
 ) -> None:
     """One self-contained HTML file with the analysis: figures, tables, methods with their
