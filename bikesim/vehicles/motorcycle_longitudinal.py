@@ -51,9 +51,13 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, NamedTuple
+
+import numpy as np
 
 from bikesim.errors import InputError
+from bikesim.foundation.jit import kernel
+from bikesim.foundation.layout import SCALAR, FloatArray, offsets, pack
 from bikesim.vehicles.parameters import require_non_negative, require_positive, with_overrides
 
 STANDARD_GRAVITY = 9.81  # m/s²
@@ -111,34 +115,20 @@ class EngineMap:
 
     def torque_at(self, throttle: float, speed: float) -> float:
         """Torque [N·m] at ``throttle`` [0..1] and engine ``speed`` [rad/s]."""
-        rpm = speed / RPM
-        i, ti = _bracket(self.throttles, throttle)
-        j, tj = _bracket(self.speeds_rpm, rpm)
-        low, high = self.torque[i], self.torque[i + 1]
-        at_low = low[j] + tj * (low[j + 1] - low[j])
-        at_high = high[j] + tj * (high[j + 1] - high[j])
-        return at_low + ti * (at_high - at_low)
+        throttles, speeds_rpm, table = self.tables()
+        return float(_map_torque(throttles, speeds_rpm, table, throttle, speed))
+
+    def tables(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(throttles, speeds [rev/min], torque [N·m] by throttle and speed) as float64
+        arrays, as the compiled step reads them."""
+        return (np.array(self.throttles, dtype=np.float64),
+                np.array(self.speeds_rpm, dtype=np.float64),
+                np.array(self.torque, dtype=np.float64))
 
     @property
     def max_speed(self) -> float:
         """Last tabulated engine speed [rad/s]."""
         return self.speeds_rpm[-1] * RPM
-
-
-def _bracket(grid: tuple[float, ...], value: float) -> tuple[int, float]:
-    """Index of the cell holding ``value`` and the fraction across it (clamped)."""
-    if value <= grid[0]:
-        return 0, 0.0
-    if value >= grid[-1]:
-        return len(grid) - 2, 1.0
-    lo, hi = 0, len(grid) - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if grid[mid] <= value:
-            lo = mid
-        else:
-            hi = mid
-    return lo, (value - grid[lo]) / (grid[lo + 1] - grid[lo])
 
 
 # A small two-stroke's map, constructed (not measured): the full-throttle row peaks
@@ -314,23 +304,67 @@ class LongitudinalState:
     clutch_locked: bool = False
 
 
+class _Constants(NamedTuple):
+    """The float64 vector of the compiled step: parameters and what follows from them."""
+
+    mass: int = SCALAR  # motorcycle plus rider [kg]
+    front_load: int = SCALAR  # static normal loads [N]
+    rear_load: int = SCALAR
+    grade_force: int = SCALAR  # m·g·sin θ [N]
+    drag: int = SCALAR  # ½ρ·CdA [kg/m]
+    roll_front: int = SCALAR  # C_rr·N·R [N·m]
+    roll_rear: int = SCALAR
+    front_radius: int = SCALAR  # [m]
+    rear_radius: int = SCALAR
+    front_inertia: int = SCALAR  # [kg·m²]
+    rear_inertia: int = SCALAR
+    engine_inertia: int = SCALAR
+    idle_speed: int = SCALAR  # [rad/s]
+    idle_throttle: int = SCALAR  # [-]
+    efficiency: int = SCALAR  # η [-]
+    clutch_capacity: int = SCALAR  # [N·m]
+    front_brake_torque: int = SCALAR  # [N·m]
+    rear_brake_torque: int = SCALAR
+    slip_stiffness: int = SCALAR  # C_κ [1/unit slip]
+    friction: int = SCALAR  # μ [-]
+    slip_floor: int = SCALAR  # v_floor [m/s]
+
+
+CONSTANTS = offsets(_Constants)
+
+
 class MotorcycleLongitudinalModel:
     """Eq. 36 with its constants worked out once. Pure: :meth:`step` maps
-    (state, controls, dt) to the next state and keeps nothing between calls."""
+    (state, controls, dt) to the next state and keeps nothing between calls.
 
-    __slots__ = ("_drag", "_front_load", "_grade_force", "_rear_load", "_roll_f", "_roll_r",
-                 "params")
+    The step is a compiled kernel (:mod:`bikesim.foundation.jit`) of the parameters packed
+    as float64 arrays; it runs at the master's 1 kHz."""
+
+    __slots__ = ("_ratios", "_tables", "constants", "params")
 
     def __init__(self, params: MotorcycleLongitudinalParams) -> None:
         self.params = params
         p = params
         weight = p.mass * p.gravity
-        self._front_load = weight * math.cos(p.grade) * p.cg_ahead_of_rear_axle / p.wheelbase
-        self._rear_load = weight * math.cos(p.grade) - self._front_load
-        self._grade_force = weight * math.sin(p.grade)
-        self._drag = 0.5 * p.air_density * p.drag_area
-        self._roll_f = p.rolling_coefficient * self._front_load * p.front_wheel_radius
-        self._roll_r = p.rolling_coefficient * self._rear_load * p.rear_wheel_radius
+        front_load = weight * math.cos(p.grade) * p.cg_ahead_of_rear_axle / p.wheelbase
+        rear_load = weight * math.cos(p.grade) - front_load
+        self.constants = pack(
+            CONSTANTS, mass=p.mass, front_load=front_load, rear_load=rear_load,
+            grade_force=weight * math.sin(p.grade), drag=0.5 * p.air_density * p.drag_area,
+            roll_front=p.rolling_coefficient * front_load * p.front_wheel_radius,
+            roll_rear=p.rolling_coefficient * rear_load * p.rear_wheel_radius,
+            front_radius=p.front_wheel_radius, rear_radius=p.rear_wheel_radius,
+            front_inertia=p.front_wheel_inertia, rear_inertia=p.rear_wheel_inertia,
+            engine_inertia=p.engine_inertia, idle_speed=p.idle_speed,
+            idle_throttle=p.idle_throttle, efficiency=p.drivetrain_efficiency,
+            clutch_capacity=p.clutch_capacity, front_brake_torque=p.front_brake_torque,
+            rear_brake_torque=p.rear_brake_torque, slip_stiffness=p.slip_stiffness,
+            friction=p.friction_coefficient, slip_floor=p.slip_speed_floor)
+        """The packed :data:`CONSTANTS` (float64)."""
+        self._tables = p.engine_map.tables()
+        # Engine revolutions per rear wheel revolution, by gear (0: neutral).
+        self._ratios = tuple(0.0 if gear == 0 else p.gear_ratios[gear - 1] * p.final_drive_ratio
+                             for gear in range(p.gears + 1))
 
     def overall_ratio(self, gear: int) -> float:
         """Engine revolutions per rear wheel revolution in ``gear`` (0 in neutral)."""
@@ -338,7 +372,7 @@ class MotorcycleLongitudinalModel:
         if not 0 <= gear <= p.gears:
             raise InputError(f"must be 0 (neutral) to {p.gears}", field="gear", value=gear,
                              has_value=True)
-        return 0.0 if gear == 0 else p.gear_ratios[gear - 1] * p.final_drive_ratio
+        return self._ratios[gear]
 
     def gearbox_input_speed(self, state: LongitudinalState) -> float:
         """Speed of the clutch's gearbox side [rad/s], at engine speed scale."""
@@ -360,146 +394,235 @@ class MotorcycleLongitudinalModel:
     def engine_torque(self, throttle: float, speed: float) -> float:
         """Engine torque [N·m] at the rider's ``throttle`` and engine ``speed`` [rad/s],
         idle governor included."""
-        p = self.params
-        slow = (p.idle_speed - speed) / (500.0 * RPM)
-        governor = p.idle_throttle * min(max(slow, 0.0), 1.0)
-        return p.engine_map.torque_at(max(throttle, governor), speed)
+        return float(_engine_torque(self.constants, *self._tables, throttle, speed))
 
     def tyre_force(self, speed: float, wheel_speed: float, radius: float,
                    load: float) -> tuple[float, float, float]:
         """Tractive force [N] and its derivatives by wheel speed [N·s/rad] and vehicle
         speed [N·s/m] (the slip's denominator held)."""
-        p = self.params
-        slip_velocity = wheel_speed * radius - speed
-        denominator = max(speed, wheel_speed * radius, p.slip_speed_floor)
-        stiffness = p.slip_stiffness * load / denominator  # N per m/s of slip velocity
-        force = stiffness * slip_velocity
-        limit = p.friction_coefficient * load
-        if force > limit:
-            return limit, 0.0, 0.0
-        if force < -limit:
-            return -limit, 0.0, 0.0
-        return force, stiffness * radius, -stiffness
-
-    def _wheel_torque(self, clutch_torque: float, ratio: float) -> float:
-        # Power flows through the drivetrain with loss η either way.
-        eta = self.params.drivetrain_efficiency
-        torque = ratio * clutch_torque
-        return torque * eta if torque >= 0.0 else torque / eta
-
-    def _locked_clutch_torque(self, state: LongitudinalState, ratio: float, engine: float,
-                              brake: float) -> float:
-        """Torque the clutch must carry to keep the drivetrain locked [N·m]."""
-        p = self.params
-        force, _, _ = self.tyre_force(state.speed, state.rear_wheel_speed, p.rear_wheel_radius,
-                                      self._rear_load)
-        friction = brake + self._roll_r if state.rear_wheel_speed > 0.0 else 0.0
-        inertia = p.rear_wheel_inertia + ratio * ratio * p.engine_inertia
-        wheel_accel = (self._wheel_torque(engine, ratio) - p.rear_wheel_radius * force
-                       - friction) / inertia
-        return engine - p.engine_inertia * ratio * wheel_accel
+        force, d_omega, d_v = _tyre_force(self.constants, speed, wheel_speed, radius, load)
+        return float(force), float(d_omega), float(d_v)
 
     def step(self, state: LongitudinalState, controls: RiderControls, dt: float) -> LongitudinalState:
         """Advance by ``dt`` [s] with the controls held."""
         if not (math.isfinite(dt) and dt > 0):
             raise InputError("must be > 0 (s)", field="dt", value=dt, has_value=True)
-        p = self.params
         gear = controls.gear
-        ratio = self.overall_ratio(gear)
-        capacity = controls.clutch * p.clutch_capacity if gear else 0.0
-        front_brake = controls.front_brake * p.front_brake_torque
-        rear_brake = controls.rear_brake * p.rear_brake_torque
-        engine_speed = state.engine_speed
-        engine = self.engine_torque(controls.throttle, engine_speed)
-        locked = state.clutch_locked and gear == state.gear and gear != 0
-        clutch_torque = 0.0
-        if locked:
-            needed = self._locked_clutch_torque(state, ratio, engine, rear_brake)
-            if abs(needed) > capacity:
-                locked = False
-                clutch_torque = math.copysign(capacity, needed)
-        elif capacity > 0.0:
-            slip = engine_speed - ratio * state.rear_wheel_speed
-            if slip != 0.0:
-                clutch_torque = math.copysign(capacity, slip)
-            else:
-                needed = self._locked_clutch_torque(state, ratio, engine, rear_brake)
-                clutch_torque = math.copysign(min(capacity, abs(needed)), needed)
-        if locked:
-            rear_inertia = p.rear_wheel_inertia + ratio * ratio * p.engine_inertia
-            drive = self._wheel_torque(engine, ratio)
-        else:
-            rear_inertia = p.rear_wheel_inertia
-            drive = self._wheel_torque(clutch_torque, ratio)
-        speed, front, rear = self._advance_chassis(state, drive, rear_inertia, front_brake,
-                                                   rear_brake, dt)
-        position = state.position + 0.5 * dt * (state.speed + speed)
-        if locked:
-            return LongitudinalState(position, speed, front, rear, ratio * rear, gear, True)
-        # Engine against the clutch torque, by Heun's method.
-        k1 = (engine - clutch_torque) / p.engine_inertia
-        predicted = max(engine_speed + dt * k1, 0.0)
-        k2 = (self.engine_torque(controls.throttle, predicted) - clutch_torque) / p.engine_inertia
-        new_engine = max(engine_speed + 0.5 * dt * (k1 + k2), 0.0)
-        if capacity > 0.0:
-            before = engine_speed - ratio * state.rear_wheel_speed
-            after = new_engine - ratio * rear
-            if before * after <= 0.0:
-                # The slip vanished in this step: lock at the speed that conserves the
-                # drivetrain's angular momentum, if the clutch can hold it.
-                inertia = p.rear_wheel_inertia + ratio * ratio * p.engine_inertia
-                common = (p.rear_wheel_inertia * rear + ratio * p.engine_inertia * new_engine) / inertia
-                common = max(common, 0.0)
-                candidate = LongitudinalState(position, speed, front, common, ratio * common, gear,
-                                              True)
-                engine_then = self.engine_torque(controls.throttle, ratio * common)
-                if abs(self._locked_clutch_torque(candidate, ratio, engine_then,
-                                                  rear_brake)) <= capacity:
-                    return candidate
-        return LongitudinalState(position, speed, front, rear, new_engine, gear, False)
+        position, speed, front, rear, engine, locked = _step(
+            self.constants, *self._tables, state.position, state.speed,
+            state.front_wheel_speed, state.rear_wheel_speed, state.engine_speed, state.gear,
+            state.clutch_locked, self.overall_ratio(gear), controls.throttle,
+            controls.front_brake, controls.rear_brake, controls.clutch, gear, dt)
+        return LongitudinalState(position, speed, front, rear, engine, gear, locked)
 
-    def _advance_chassis(self, state: LongitudinalState, drive: float, rear_inertia: float,
-                         front_brake: float, rear_brake: float, dt: float) -> tuple[float, float, float]:
-        """Vehicle speed and wheel spins after ``dt``: linearly implicit Euler."""
-        p = self.params
-        v = state.speed
-        h = dt
-        mass = p.mass
-        # The vehicle: forces and d/dv of them.
-        f_v = -self._drag * v * v - self._grade_force
-        a_vv = -2.0 * self._drag * v
-        numerator = 0.0
-        denominator = 1.0
-        wheels = ((state.front_wheel_speed, p.front_wheel_radius, self._front_load,
-                   p.front_wheel_inertia, 0.0, front_brake + self._roll_f),
-                  (state.rear_wheel_speed, p.rear_wheel_radius, self._rear_load, rear_inertia,
-                   drive, rear_brake + self._roll_r))
-        parts: list[tuple[float, float, float]] = []
-        for omega, radius, load, inertia, torque, friction in wheels:
-            force, d_omega, d_v = self.tyre_force(v, omega, radius, load)
-            f_v += force
-            a_vv += d_v
-            other = torque - radius * force
-            if omega <= 0.0 and other <= friction:
-                parts.append((0.0, 0.0, 0.0))  # held by its brake or rolling resistance
-                continue
-            f_w = (other - friction) / inertia
-            a_ww = -radius * d_omega / inertia
-            a_wv = -radius * d_v / inertia
-            b = d_omega / mass
-            numerator += h * h * b * f_w / (1.0 - h * a_ww)
-            denominator -= h * h * b * a_wv / (1.0 - h * a_ww)
-            parts.append((f_w, a_ww, a_wv))
-        f_v /= mass
-        a_vv /= mass
-        dv = (h * f_v + numerator) / (denominator - h * a_vv)
-        new_speed = max(v + dv, 0.0)
-        spins = []
-        for (omega, *_), (f_w, a_ww, a_wv) in zip(wheels, parts, strict=True):
-            dw = (h * f_w + h * a_wv * dv) / (1.0 - h * a_ww)
-            spins.append(max(omega + dw, 0.0))
-        if spins[0] == 0.0 and spins[1] == 0.0 and new_speed < _REST_SPEED:
-            # Below the slip floor a skidding tyre's force fades with the speed, which
-            # would then only decay; with both wheels held, static friction stops it.
-            new_speed = 0.0
-        return new_speed, spins[0], spins[1]
+
+# The kernels below are the model's arithmetic. They keep Python's own operations in
+# Python's order, and _larger and _smaller are Python's max and min of two floats (the
+# first kept on a tie, so a signed zero comes out as Python's would): a compiled trial
+# is bit for bit the trial the same equations give in Python.
+
+
+@kernel
+def _larger(a: float, b: float) -> float:
+    return b if b > a else a
+
+
+@kernel
+def _smaller(a: float, b: float) -> float:
+    return b if b < a else a
+
+
+@kernel
+def _bracket(grid: np.ndarray, value: float) -> tuple[int, float]:
+    """Index of the cell holding ``value`` and the fraction across it (clamped)."""
+    last = len(grid) - 1
+    if value <= grid[0]:
+        return 0, 0.0
+    if value >= grid[last]:
+        return last - 1, 1.0
+    lo, hi = 0, last
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if grid[mid] <= value:
+            lo = mid
+        else:
+            hi = mid
+    return lo, (value - grid[lo]) / (grid[lo + 1] - grid[lo])
+
+
+@kernel
+def _map_torque(throttles: np.ndarray, speeds_rpm: np.ndarray, table: np.ndarray,
+                throttle: float, speed: float) -> float:
+    """:meth:`EngineMap.torque_at` on the map's :meth:`EngineMap.tables`."""
+    rpm = speed / RPM
+    i, ti = _bracket(throttles, throttle)
+    j, tj = _bracket(speeds_rpm, rpm)
+    at_low = table[i, j] + tj * (table[i, j + 1] - table[i, j])
+    at_high = table[i + 1, j] + tj * (table[i + 1, j + 1] - table[i + 1, j])
+    return at_low + ti * (at_high - at_low)  # type: ignore[no-any-return]
+
+
+@kernel
+def _engine_torque(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
+                   table: np.ndarray, throttle: float, speed: float) -> float:
+    slow = (c[CONSTANTS.idle_speed] - speed) / (500.0 * RPM)
+    governor = c[CONSTANTS.idle_throttle] * _smaller(_larger(slow, 0.0), 1.0)
+    return _map_torque(throttles, speeds_rpm, table, _larger(throttle, governor), speed)
+
+
+@kernel
+def _tyre_force(c: np.ndarray, speed: float, wheel_speed: float, radius: float,
+                load: float) -> tuple[float, float, float]:
+    slip_velocity = wheel_speed * radius - speed
+    denominator = _larger(_larger(speed, wheel_speed * radius), c[CONSTANTS.slip_floor])
+    stiffness = c[CONSTANTS.slip_stiffness] * load / denominator  # N per m/s of slip velocity
+    force = stiffness * slip_velocity
+    limit = c[CONSTANTS.friction] * load
+    if force > limit:
+        return limit, 0.0, 0.0
+    if force < -limit:
+        return -limit, 0.0, 0.0
+    return force, stiffness * radius, -stiffness
+
+
+@kernel
+def _wheel_torque(c: np.ndarray, clutch_torque: float, ratio: float) -> float:
+    # Power flows through the drivetrain with loss η either way.
+    eta = c[CONSTANTS.efficiency]
+    torque = ratio * clutch_torque
+    return torque * eta if torque >= 0.0 else torque / eta  # type: ignore[no-any-return]
+
+
+@kernel
+def _locked_clutch_torque(c: np.ndarray, speed: float, rear_wheel_speed: float, ratio: float,
+                          engine: float, brake: float) -> float:
+    """Torque the clutch must carry to keep the drivetrain locked [N·m]."""
+    radius = c[CONSTANTS.rear_radius]
+    force, _, _ = _tyre_force(c, speed, rear_wheel_speed, radius, c[CONSTANTS.rear_load])
+    friction = brake + c[CONSTANTS.roll_rear] if rear_wheel_speed > 0.0 else 0.0
+    engine_inertia = c[CONSTANTS.engine_inertia]
+    inertia = c[CONSTANTS.rear_inertia] + ratio * ratio * engine_inertia
+    wheel_accel = (_wheel_torque(c, engine, ratio) - radius * force - friction) / inertia
+    return engine - engine_inertia * ratio * wheel_accel  # type: ignore[no-any-return]
+
+
+@kernel
+def _step(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray, table: np.ndarray,
+          position: float, speed: float, front: float, rear: float, engine_speed: float,
+          state_gear: int, state_locked: bool, ratio: float, throttle: float,
+          front_brake_lever: float, rear_brake_lever: float, clutch: float, gear: int,
+          dt: float) -> tuple[float, float, float, float, float, bool]:
+    """One step of :meth:`MotorcycleLongitudinalModel.step`: the state after ``dt`` [s] as
+    (position, speed, front and rear wheel spins, engine speed, clutch locked)."""
+    capacity = clutch * c[CONSTANTS.clutch_capacity] if gear else 0.0
+    front_brake = front_brake_lever * c[CONSTANTS.front_brake_torque]
+    rear_brake = rear_brake_lever * c[CONSTANTS.rear_brake_torque]
+    engine = _engine_torque(c, throttles, speeds_rpm, table, throttle, engine_speed)
+    locked = state_locked and gear == state_gear and gear != 0
+    clutch_torque = 0.0
+    if locked:
+        needed = _locked_clutch_torque(c, speed, rear, ratio, engine, rear_brake)
+        if abs(needed) > capacity:
+            locked = False
+            clutch_torque = math.copysign(capacity, needed)
+    elif capacity > 0.0:
+        slip = engine_speed - ratio * rear
+        if slip != 0.0:
+            clutch_torque = math.copysign(capacity, slip)
+        else:
+            needed = _locked_clutch_torque(c, speed, rear, ratio, engine, rear_brake)
+            clutch_torque = math.copysign(_smaller(capacity, abs(needed)), needed)
+    engine_inertia = c[CONSTANTS.engine_inertia]
+    if locked:
+        rear_inertia = c[CONSTANTS.rear_inertia] + ratio * ratio * engine_inertia
+        drive = _wheel_torque(c, engine, ratio)
+    else:
+        rear_inertia = c[CONSTANTS.rear_inertia]
+        drive = _wheel_torque(c, clutch_torque, ratio)
+    new_speed, new_front, new_rear = _advance_chassis(c, speed, front, rear, drive, rear_inertia,
+                                                      front_brake, rear_brake, dt)
+    new_position = position + 0.5 * dt * (speed + new_speed)
+    if locked:
+        return new_position, new_speed, new_front, new_rear, ratio * new_rear, True
+    # Engine against the clutch torque, by Heun's method.
+    k1 = (engine - clutch_torque) / engine_inertia
+    predicted = _larger(engine_speed + dt * k1, 0.0)
+    k2 = (_engine_torque(c, throttles, speeds_rpm, table, throttle, predicted)
+          - clutch_torque) / engine_inertia
+    new_engine = _larger(engine_speed + 0.5 * dt * (k1 + k2), 0.0)
+    if capacity > 0.0:
+        before = engine_speed - ratio * rear
+        after = new_engine - ratio * new_rear
+        if before * after <= 0.0:
+            # The slip vanished in this step: lock at the speed that conserves the
+            # drivetrain's angular momentum, if the clutch can hold it.
+            inertia = c[CONSTANTS.rear_inertia] + ratio * ratio * engine_inertia
+            common = (c[CONSTANTS.rear_inertia] * new_rear
+                      + ratio * engine_inertia * new_engine) / inertia
+            common = _larger(common, 0.0)
+            engine_then = _engine_torque(c, throttles, speeds_rpm, table, throttle,
+                                         ratio * common)
+            if abs(_locked_clutch_torque(c, new_speed, common, ratio, engine_then,
+                                         rear_brake)) <= capacity:
+                return new_position, new_speed, new_front, common, ratio * common, True
+    return new_position, new_speed, new_front, new_rear, new_engine, False
+
+
+@kernel
+def _wheel_part(c: np.ndarray, v: float, omega: float, radius: float, load: float,
+                inertia: float, torque: float, friction: float
+                ) -> tuple[float, float, bool, float, float, float, float]:
+    """One wheel's share of the chassis step: its tyre force and d/dv of it, whether it is
+    held (by its brake or rolling resistance), and its spin's rate f_w with d/dω (a_ww), d/dv
+    (a_wv) and the coupling d_omega of the tyre force."""
+    force, d_omega, d_v = _tyre_force(c, v, omega, radius, load)
+    other = torque - radius * force
+    if omega <= 0.0 and other <= friction:
+        return force, d_v, True, 0.0, 0.0, 0.0, d_omega
+    f_w = (other - friction) / inertia
+    a_ww = -radius * d_omega / inertia
+    a_wv = -radius * d_v / inertia
+    return force, d_v, False, f_w, a_ww, a_wv, d_omega
+
+
+@kernel
+def _advance_chassis(c: np.ndarray, v: float, front: float, rear: float, drive: float,
+                     rear_inertia: float, front_brake: float, rear_brake: float,
+                     dt: float) -> tuple[float, float, float]:
+    """Vehicle speed and wheel spins after ``dt``: linearly implicit Euler."""
+    h = dt
+    mass = c[CONSTANTS.mass]
+    # The vehicle: forces and d/dv of them.
+    f_v = -c[CONSTANTS.drag] * v * v - c[CONSTANTS.grade_force]
+    a_vv = -2.0 * c[CONSTANTS.drag] * v
+    numerator = 0.0
+    denominator = 1.0
+    force, d_v, front_held, f_wf, a_wwf, a_wvf, d_omega = _wheel_part(
+        c, v, front, c[CONSTANTS.front_radius], c[CONSTANTS.front_load],
+        c[CONSTANTS.front_inertia], 0.0, front_brake + c[CONSTANTS.roll_front])
+    f_v += force
+    a_vv += d_v
+    if not front_held:
+        b = d_omega / mass
+        numerator += h * h * b * f_wf / (1.0 - h * a_wwf)
+        denominator -= h * h * b * a_wvf / (1.0 - h * a_wwf)
+    force, d_v, rear_held, f_wr, a_wwr, a_wvr, d_omega = _wheel_part(
+        c, v, rear, c[CONSTANTS.rear_radius], c[CONSTANTS.rear_load], rear_inertia, drive,
+        rear_brake + c[CONSTANTS.roll_rear])
+    f_v += force
+    a_vv += d_v
+    if not rear_held:
+        b = d_omega / mass
+        numerator += h * h * b * f_wr / (1.0 - h * a_wwr)
+        denominator -= h * h * b * a_wvr / (1.0 - h * a_wwr)
+    f_v /= mass
+    a_vv /= mass
+    dv = (h * f_v + numerator) / (denominator - h * a_vv)
+    new_speed = _larger(v + dv, 0.0)
+    new_front = _larger(front + (h * f_wf + h * a_wvf * dv) / (1.0 - h * a_wwf), 0.0)
+    new_rear = _larger(rear + (h * f_wr + h * a_wvr * dv) / (1.0 - h * a_wwr), 0.0)
+    if new_front == 0.0 and new_rear == 0.0 and new_speed < _REST_SPEED:
+        # Below the slip floor a skidding tyre's force fades with the speed, which
+        # would then only decay; with both wheels held, static friction stops it.
+        new_speed = 0.0
+    return new_speed, new_front, new_rear
