@@ -55,3 +55,16 @@ def kernel(function: F) -> F:
     they last a microsecond, and handing the GIL to the trial file's fsync thread and
     back would cost ten times that."""
     return cast(F, numba.njit(cache=True)(function))
+
+
+@kernel
+def larger(a: float, b: float) -> float:
+    """Python's ``max(a, b)`` of two floats, compiled: ``a`` unless ``b`` is greater, so a
+    tie (0.0 against -0.0) keeps the first, as Python does and a compiled ``max`` need not."""
+    return b if b > a else a
+
+
+@kernel
+def smaller(a: float, b: float) -> float:
+    """Python's ``min(a, b)`` of two floats, compiled: ``a`` unless ``b`` is less."""
+    return b if b < a else a

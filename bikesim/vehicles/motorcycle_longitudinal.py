@@ -56,7 +56,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bikesim.errors import InputError
-from bikesim.foundation.jit import kernel
+from bikesim.foundation.jit import kernel, larger, smaller
 from bikesim.foundation.layout import SCALAR, FloatArray, offsets, pack
 from bikesim.vehicles.parameters import require_non_negative, require_positive, with_overrides
 
@@ -417,19 +417,8 @@ class MotorcycleLongitudinalModel:
 
 
 # The kernels below are the model's arithmetic. They keep Python's own operations in
-# Python's order, and _larger and _smaller are Python's max and min of two floats (the
-# first kept on a tie, so a signed zero comes out as Python's would): a compiled trial
-# is bit for bit the trial the same equations give in Python.
-
-
-@kernel
-def _larger(a: float, b: float) -> float:
-    return b if b > a else a
-
-
-@kernel
-def _smaller(a: float, b: float) -> float:
-    return b if b < a else a
+# Python's order, with Python's max and min (larger, smaller): a compiled trial is bit for
+# bit the trial the same equations give in Python.
 
 
 @kernel
@@ -466,15 +455,15 @@ def _map_torque(throttles: np.ndarray, speeds_rpm: np.ndarray, table: np.ndarray
 def _engine_torque(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
                    table: np.ndarray, throttle: float, speed: float) -> float:
     slow = (c[CONSTANTS.idle_speed] - speed) / (500.0 * RPM)
-    governor = c[CONSTANTS.idle_throttle] * _smaller(_larger(slow, 0.0), 1.0)
-    return _map_torque(throttles, speeds_rpm, table, _larger(throttle, governor), speed)
+    governor = c[CONSTANTS.idle_throttle] * smaller(larger(slow, 0.0), 1.0)
+    return _map_torque(throttles, speeds_rpm, table, larger(throttle, governor), speed)
 
 
 @kernel
 def _tyre_force(c: np.ndarray, speed: float, wheel_speed: float, radius: float,
                 load: float) -> tuple[float, float, float]:
     slip_velocity = wheel_speed * radius - speed
-    denominator = _larger(_larger(speed, wheel_speed * radius), c[CONSTANTS.slip_floor])
+    denominator = larger(larger(speed, wheel_speed * radius), c[CONSTANTS.slip_floor])
     stiffness = c[CONSTANTS.slip_stiffness] * load / denominator  # N per m/s of slip velocity
     force = stiffness * slip_velocity
     limit = c[CONSTANTS.friction] * load
@@ -531,7 +520,7 @@ def _step(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray, table: n
             clutch_torque = math.copysign(capacity, slip)
         else:
             needed = _locked_clutch_torque(c, speed, rear, ratio, engine, rear_brake)
-            clutch_torque = math.copysign(_smaller(capacity, abs(needed)), needed)
+            clutch_torque = math.copysign(smaller(capacity, abs(needed)), needed)
     engine_inertia = c[CONSTANTS.engine_inertia]
     if locked:
         rear_inertia = c[CONSTANTS.rear_inertia] + ratio * ratio * engine_inertia
@@ -546,10 +535,10 @@ def _step(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray, table: n
         return new_position, new_speed, new_front, new_rear, ratio * new_rear, True
     # Engine against the clutch torque, by Heun's method.
     k1 = (engine - clutch_torque) / engine_inertia
-    predicted = _larger(engine_speed + dt * k1, 0.0)
+    predicted = larger(engine_speed + dt * k1, 0.0)
     k2 = (_engine_torque(c, throttles, speeds_rpm, table, throttle, predicted)
           - clutch_torque) / engine_inertia
-    new_engine = _larger(engine_speed + 0.5 * dt * (k1 + k2), 0.0)
+    new_engine = larger(engine_speed + 0.5 * dt * (k1 + k2), 0.0)
     if capacity > 0.0:
         before = engine_speed - ratio * rear
         after = new_engine - ratio * new_rear
@@ -559,7 +548,7 @@ def _step(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray, table: n
             inertia = c[CONSTANTS.rear_inertia] + ratio * ratio * engine_inertia
             common = (c[CONSTANTS.rear_inertia] * new_rear
                       + ratio * engine_inertia * new_engine) / inertia
-            common = _larger(common, 0.0)
+            common = larger(common, 0.0)
             engine_then = _engine_torque(c, throttles, speeds_rpm, table, throttle,
                                          ratio * common)
             if abs(_locked_clutch_torque(c, new_speed, common, ratio, engine_then,
@@ -618,9 +607,9 @@ def _advance_chassis(c: np.ndarray, v: float, front: float, rear: float, drive: 
     f_v /= mass
     a_vv /= mass
     dv = (h * f_v + numerator) / (denominator - h * a_vv)
-    new_speed = _larger(v + dv, 0.0)
-    new_front = _larger(front + (h * f_wf + h * a_wvf * dv) / (1.0 - h * a_wwf), 0.0)
-    new_rear = _larger(rear + (h * f_wr + h * a_wvr * dv) / (1.0 - h * a_wwr), 0.0)
+    new_speed = larger(v + dv, 0.0)
+    new_front = larger(front + (h * f_wf + h * a_wvf * dv) / (1.0 - h * a_wwf), 0.0)
+    new_rear = larger(rear + (h * f_wr + h * a_wvr * dv) / (1.0 - h * a_wwr), 0.0)
     if new_front == 0.0 and new_rear == 0.0 and new_speed < _REST_SPEED:
         # Below the slip floor a skidding tyre's force fades with the speed, which
         # would then only decay; with both wheels held, static friction stops it.
