@@ -290,10 +290,11 @@ class RiderControls:
                              has_value=True)
 
 
-@dataclass(frozen=True, slots=True)
-class LongitudinalState:
+class LongitudinalState(NamedTuple):
     """Longitudinal state: distance [m], speed [m/s], wheel and engine speeds [rad/s],
-    the gear engaged and whether the clutch is locked."""
+    the gear engaged and whether the clutch is locked. (A named tuple: the motorcycle makes
+    one at every 1 kHz step, and a tuple is made several times faster than a frozen
+    dataclass.)"""
 
     position: float = 0.0
     speed: float = 0.0
