@@ -560,19 +560,21 @@ def _step(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray, table: n
 
 @kernel
 def _wheel_part(c: np.ndarray, v: float, omega: float, radius: float, load: float,
-                inertia: float, torque: float, friction: float
-                ) -> tuple[float, float, bool, float, float, float, float]:
-    """One wheel's share of the chassis step: its tyre force and d/dv of it, whether it is
-    held (by its brake or rolling resistance), and its spin's rate f_w with d/dω (a_ww), d/dv
-    (a_wv) and the coupling d_omega of the tyre force."""
+                inertia: float, torque: float, friction: float, h: float, mass: float
+                ) -> tuple[float, float, bool, float, float, float, float, float]:
+    """One wheel's share of the chassis step of ``h`` [s]: its tyre force and d/dv of it,
+    whether it is held (by its brake or rolling resistance), its spin's rate f_w with d/dω
+    (a_ww) and d/dv (a_wv), and its terms of the speed step's numerator and denominator."""
     force, d_omega, d_v = _tyre_force(c, v, omega, radius, load)
     other = torque - radius * force
     if omega <= 0.0 and other <= friction:
-        return force, d_v, True, 0.0, 0.0, 0.0, d_omega
+        return force, d_v, True, 0.0, 0.0, 0.0, 0.0, 0.0
     f_w = (other - friction) / inertia
     a_ww = -radius * d_omega / inertia
     a_wv = -radius * d_v / inertia
-    return force, d_v, False, f_w, a_ww, a_wv, d_omega
+    b = d_omega / mass
+    return (force, d_v, False, f_w, a_ww, a_wv, h * h * b * f_w / (1.0 - h * a_ww),
+            h * h * b * a_wv / (1.0 - h * a_ww))
 
 
 @kernel
@@ -587,24 +589,22 @@ def _advance_chassis(c: np.ndarray, v: float, front: float, rear: float, drive: 
     a_vv = -2.0 * c[CONSTANTS.drag] * v
     numerator = 0.0
     denominator = 1.0
-    force, d_v, front_held, f_wf, a_wwf, a_wvf, d_omega = _wheel_part(
+    force, d_v, held, f_wf, a_wwf, a_wvf, to_numerator, to_denominator = _wheel_part(
         c, v, front, c[CONSTANTS.front_radius], c[CONSTANTS.front_load],
-        c[CONSTANTS.front_inertia], 0.0, front_brake + c[CONSTANTS.roll_front])
+        c[CONSTANTS.front_inertia], 0.0, front_brake + c[CONSTANTS.roll_front], h, mass)
     f_v += force
     a_vv += d_v
-    if not front_held:
-        b = d_omega / mass
-        numerator += h * h * b * f_wf / (1.0 - h * a_wwf)
-        denominator -= h * h * b * a_wvf / (1.0 - h * a_wwf)
-    force, d_v, rear_held, f_wr, a_wwr, a_wvr, d_omega = _wheel_part(
+    if not held:
+        numerator += to_numerator
+        denominator -= to_denominator
+    force, d_v, held, f_wr, a_wwr, a_wvr, to_numerator, to_denominator = _wheel_part(
         c, v, rear, c[CONSTANTS.rear_radius], c[CONSTANTS.rear_load], rear_inertia, drive,
-        rear_brake + c[CONSTANTS.roll_rear])
+        rear_brake + c[CONSTANTS.roll_rear], h, mass)
     f_v += force
     a_vv += d_v
-    if not rear_held:
-        b = d_omega / mass
-        numerator += h * h * b * f_wr / (1.0 - h * a_wwr)
-        denominator -= h * h * b * a_wvr / (1.0 - h * a_wwr)
+    if not held:
+        numerator += to_numerator
+        denominator -= to_denominator
     f_v /= mass
     a_vv /= mass
     dv = (h * f_v + numerator) / (denominator - h * a_vv)
