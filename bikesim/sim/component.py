@@ -5,7 +5,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal, get_args
+from typing import Any, ClassVar, Literal, NamedTuple, get_args
 
 import numpy as np
 
@@ -45,6 +45,18 @@ def _nothing() -> None:
     pass
 
 
+class QuietLimits(NamedTuple):
+    """Where a run of quiet ticks must end (see :class:`~bikesim.sim.master.Master`): before
+    the tick after which the vehicle's front [m along the path] reaches ``front_at``, its rear
+    (the front less ``length`` [m]) reaches ``rear_at``, or its speed [m/s] exceeds
+    ``speed_above``. The watcher has something to do at such a tick; before it, nothing."""
+
+    front_at: float
+    rear_at: float
+    length: float
+    speed_above: float
+
+
 class Component(ABC):
     """One part of the simulator stepped by the master.
 
@@ -75,6 +87,28 @@ class Component(ABC):
         self.period_s = period_s
         self.period_ticks = 0  # set by the master once the period is validated
         self.on_resting_changed: Callable[[], None] = _nothing  # the master's hook
+
+    advances_quietly: ClassVar[bool] = False
+    """A vehicle that can advance many ticks in one compiled call (:meth:`advance_quietly`)."""
+
+    watches_quietly: ClassVar[bool] = False
+    """A component whose step at a tick where only it and the vehicle step has nothing to do
+    unless the vehicle crosses its :meth:`quiet_limits`."""
+
+    def advance_quietly(self, tick: int, ticks: int, limits: QuietLimits) -> int:
+        """Do what :meth:`step` would do at ``tick``, ``tick + 1``, ... for at most ``ticks``
+        ticks with the bus's inputs held, stopping before the first tick that would cross
+        ``limits``, change a rest or need anything but the vehicle's own arithmetic; publish
+        the last tick's outputs and return how many ticks were advanced (0: none)."""
+        raise NotImplementedError(f"{self.name} does not advance quietly")
+
+    def quiet_limits(self) -> QuietLimits | None:
+        """What the vehicle may not cross in a run of quiet ticks (None: no run now)."""
+        return None
+
+    def after_quiet(self) -> None:
+        """Take in a run of quiet ticks the vehicle advanced: what the watcher's steps would
+        have kept of them."""
 
     def set_resting(self, resting: bool) -> None:
         """Declare (or end) a rest; see :attr:`resting`."""

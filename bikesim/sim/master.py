@@ -53,7 +53,18 @@ class Master:
     fired. Ticks at which
     nothing steps and no action is due are skipped. No result changes: every
     skipped step would have been a no-op.
+
+    *Quiet runs*: consecutive ticks at which only a vehicle that
+    :attr:`~bikesim.sim.component.Component.advances_quietly` and its one watcher
+    (:attr:`~bikesim.sim.component.Component.watches_quietly`) step, with no action due,
+    are advanced by the vehicle in one compiled call, which ends before any tick at which
+    the watcher has something to do (:class:`~bikesim.sim.component.QuietLimits`); that
+    tick is stepped as usual. The vehicle does the same arithmetic in the same order as its
+    steps would, so nothing changes but the calls saved. Not in a run paced tick by tick.
     """
+
+    uses_quiet_runs = True
+    """Advance quiet runs in one call (False: step every tick, to compare with)."""
 
     def __init__(self, ctx: TrialContext, components: Sequence[Component]) -> None:
         self.ctx = ctx
@@ -75,6 +86,11 @@ class Master:
         self._changed = True
         self._schedule: list[list[Callable[[int], None]]] = []
         self._idle: list[int] = []
+        vehicles = [c for c in self.components if c.advances_quietly]
+        watchers = [c for c in self.components if c.watches_quietly]
+        self._quiet_pair = ((vehicles[0], watchers[0])
+                            if len(vehicles) == 1 and len(watchers) == 1 and self.uses_quiet_runs else None)
+        self._quiet_run: list[int] = []
 
     def _mark_changed(self) -> None:
         self._changed = True
@@ -113,7 +129,41 @@ class Master:
                 self._idle[k] = next_busy - k
                 if self._schedule[k]:
                     next_busy = k
+        self._quiet_run = self._quiet_run_lengths()
         self._changed = False
+
+    def _quiet_run_lengths(self) -> list[int]:
+        """Per tick of the hyperperiod, how many ticks from it on (cyclically) step only the
+        quiet pair (0: it steps something else too)."""
+        hyper = self.hyperperiod
+        if self._quiet_pair is None:
+            return [0] * hyper
+        vehicle, watcher = self._quiet_pair
+        pair = sorted((vehicle, watcher), key=self.components.index)
+        quiet_steps = [c.step for c in pair]
+        quiet = [steps == quiet_steps for steps in self._schedule]
+        if all(quiet):
+            return [hyper] * hyper
+        runs = [0] * hyper
+        count = 0
+        for k in range(2 * hyper - 1, -1, -1):  # twice round, for the runs that wrap
+            count = count + 1 if quiet[k % hyper] else 0
+            if k < hyper:
+                runs[k] = count
+        return runs
+
+    def _advance_quietly(self, tick: int, ticks: int) -> int:
+        """Let the quiet pair's vehicle advance up to ``ticks`` ticks from ``tick``; the
+        ticks advanced."""
+        assert self._quiet_pair is not None
+        vehicle, watcher = self._quiet_pair
+        limits = watcher.quiet_limits()
+        if limits is None or vehicle.resting or watcher.resting:
+            return 0
+        advanced = vehicle.advance_quietly(tick, ticks, limits)
+        if advanced:
+            watcher.after_quiet()
+        return advanced
 
     def run(self, max_ticks: int, *, pace: float | None = None,
             pacer: TickPacer | None = None) -> RunResult:
@@ -139,6 +189,8 @@ class Master:
         wall_per_tick = None if pace is None else ctx.clock.dt / pace
         pace_ticks = min(hyper, max(1, round(PACE_CHECK_S / ctx.clock.dt)))
         next_pace_tick = pace_ticks if pace is not None else EventQueue.NEVER
+        quiet = self._quiet_pair is not None and pacer is None
+        stepped_until = 0
         try:
             for component in self.components:
                 component.start(ctx)
@@ -158,6 +210,15 @@ class Master:
                         break
                     # An action may have changed any input: resting components look too.
                     steps = self._every_step[offset]
+                elif quiet and tick >= stepped_until and self._quiet_run[offset] > 1:
+                    ticks = min(self._quiet_run[offset], queue.next_tick - tick, max_ticks - tick)
+                    advanced = self._advance_quietly(tick, ticks) if ticks > 1 else 0
+                    if advanced:
+                        tick += advanced
+                        continue
+                    # Declined (a limit at once, or the vehicle cannot now): the rest of this
+                    # run is stepped, rather than asked again at each of its ticks.
+                    stepped_until = tick + self._quiet_run[offset]
                 if steps:
                     for step in steps:
                         step(tick)

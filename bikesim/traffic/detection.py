@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from bikesim.foundation.frames import TrafficFrame
 from bikesim.foundation.geometry import Footprint, LaneCrossing, footprints_overlap, sumo_angle_to_heading
 from bikesim.foundation.signal_names import BIKE_HEADING, BIKE_S, BIKE_SPEED, BIKE_X, BIKE_Y, TRAFFIC_FRAME
-from bikesim.sim.component import Component, TrialContext
+from bikesim.sim.component import Component, QuietLimits, TrialContext
 from bikesim.sim.events import crossing_stamp_ns
 from bikesim.sim.phases import lane_phase
 from bikesim.traffic.proximity import ProximityMeter
@@ -32,6 +32,7 @@ class CrossingDetector(Component):
 
     role = "event_detection"
     name = "detector"
+    watches_quietly = True
     reads = (BIKE_S, BIKE_SPEED, BIKE_X, BIKE_Y, BIKE_HEADING, TRAFFIC_FRAME)
 
     def __init__(self, crossings: Sequence[LaneCrossing], bike_length: float, bike_width: float,
@@ -113,6 +114,15 @@ class CrossingDetector(Component):
         self.proximity.observe(frame.stamp_ns, bike, (speed * ux, speed * uy), frame.vehicles)
         if self._road_from < s and rear < self._road_to:
             self._check_collisions(frame, bike)
+
+    def quiet_limits(self) -> QuietLimits:
+        """Between traffic frames a step has something to do only where the bicycle enters
+        the next lane, leaves one, or starts moving."""
+        return QuietLimits(self._entry_at, self._exit_at, self.bike_length,
+                           math.inf if self.moving else MOVING_SPEED)
+
+    def after_quiet(self) -> None:
+        self.previous_s, self.previous_speed = self.bus[BIKE_S], self.bus[BIKE_SPEED]
 
     def finish(self, ctx: TrialContext, end_tick: int) -> None:
         for lane in self.crossings:

@@ -44,7 +44,7 @@ from bikesim.foundation.signal_names import (
     RIDER_UPRIGHT_SUPPORT,
     Signal,
 )
-from bikesim.sim.component import Component, TrialContext
+from bikesim.sim.component import Component, QuietLimits, TrialContext
 from bikesim.vehicles.lateral import (
     WhippleLateral,
     heading_change,
@@ -80,6 +80,31 @@ class BicycleInputs:
     steer: tuple[Signal, Signal, Signal] = (RIDER_STEER_ANGLE, RIDER_STEER_RATE, RIDER_STEER_ACCEL)
 
 
+@kernel
+def _quiet_ticks(constants: np.ndarray, s: float, speed: float, crank_angle: float,
+                 torque: float, drive: float, brake: float, dt: float, rk4: bool, ticks: int,
+                 metres_per_crank_radian: float, front_at: float, rear_at: float, length: float,
+                 speed_above: float) -> tuple[int, float, float, float, float]:
+    """Up to ``ticks`` of :meth:`BicycleLongitudinal.step`'s arithmetic with its inputs held,
+    ending before a tick after which the bicycle stands still (or would rest), its front
+    reaches ``front_at`` or its rear (the front less ``length``) ``rear_at`` [m], or its speed
+    exceeds ``speed_above`` [m/s]: (ticks advanced, s [m], speed [m/s], the speed a tick
+    before [m/s], crank angle [rad])."""
+    previous_speed = speed
+    for advanced in range(ticks):
+        if torque <= 0.0 and speed == 0.0:
+            return advanced, s, speed, previous_speed, crank_angle
+        new_s, new_speed = advance(constants, s, speed, drive, brake, dt, 0.0, rk4)
+        if (new_s == s or new_speed == 0.0 or new_s >= front_at or new_s - length >= rear_at
+                or new_speed > speed_above):
+            return advanced, s, speed, previous_speed, crank_angle
+        if torque > 0.0:
+            crank_angle = (crank_angle + (new_s - s) / metres_per_crank_radian) % TWO_PI
+        previous_speed = speed
+        s, speed = new_s, new_speed
+    return ticks, s, speed, previous_speed, crank_angle
+
+
 class BicycleLongitudinal(Component):
     """Straight-line bicycle: the front of the bicycle moves ``s`` metres along the path.
 
@@ -100,6 +125,7 @@ class BicycleLongitudinal(Component):
 
     role = "vehicle_dynamics"
     name = "bicycle"
+    advances_quietly = True
     writes: tuple[Signal, ...] = (BIKE_S, BIKE_SPEED, BIKE_ACCEL, BIKE_X, BIKE_Y,
                                BIKE_HEADING, BIKE_CADENCE, BIKE_CRANK_ANGLE,
                                BIKE_DRIVE_FORCE)
@@ -165,6 +191,25 @@ class BicycleLongitudinal(Component):
         self._rest_is_published = self.speed == 0.0 and previous_speed == 0.0
         self._publish(drive, (self.speed - previous_speed) / self.period_s)
 
+    def advance_quietly(self, tick: int, ticks: int, limits: QuietLimits) -> int:
+        """:meth:`step` for up to ``ticks`` ticks in one compiled call (see
+        :class:`~bikesim.sim.master.Master`); only with the model's own speed."""
+        if self._speed_signal is not None:
+            return 0
+        bus = self.bus
+        torque = bus[self._pedal]
+        drive = self.model.drive_force(torque)
+        brake = bus[RIDER_FRONT_BRAKE_FORCE] + bus[RIDER_REAR_BRAKE_FORCE]
+        advanced, s, speed, previous_speed, crank_angle = _quiet_ticks(
+            self.model.constants, self.s, self.speed, self.crank_angle, torque, drive, brake,
+            self.period_s, self._rk4, ticks, self._metres_per_crank_radian, *limits)
+        if advanced:
+            self.s, self.speed, self.crank_angle = s, speed, crank_angle
+            # Every tick advanced moved the bicycle (a stop ends the run before it).
+            self._rest_is_published = False
+            self._publish(drive, (speed - previous_speed) / self.period_s)
+        return advanced
+
     def _turn_cranks(self, distance: float) -> None:
         """Engaged (the rider pushes), the cranks turn 1/G of the wheel's turn; freewheeling,
         they stay where they are (the callers only call it while the rider pushes)."""
@@ -198,6 +243,8 @@ class WhippleBicycle(BicycleLongitudinal):
     ``bike.s`` is the front's distance along the path, ``bike.x``/``bike.y`` the
     front of the footprint and ``bike.heading`` the world heading [rad].
     """
+
+    advances_quietly = False  # a quiet run advances the straight-path model only
 
     def __init__(self, params: LongitudinalParams, path: RiderPath, period_s: float,
                  lateral: WhippleLateral, *, length: float, steer_input: SteerInput = "torque",

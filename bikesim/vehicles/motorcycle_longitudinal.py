@@ -341,7 +341,7 @@ class MotorcycleLongitudinalModel:
     The step is a compiled kernel (:mod:`bikesim.foundation.jit`) of the parameters packed
     as float64 arrays; it runs at the master's 1 kHz."""
 
-    __slots__ = ("_ratios", "_tables", "constants", "params")
+    __slots__ = ("_ratios", "constants", "engine_tables", "params")
 
     def __init__(self, params: MotorcycleLongitudinalParams) -> None:
         self.params = params
@@ -362,7 +362,8 @@ class MotorcycleLongitudinalModel:
             rear_brake_torque=p.rear_brake_torque, slip_stiffness=p.slip_stiffness,
             friction=p.friction_coefficient, slip_floor=p.slip_speed_floor)
         """The packed :data:`CONSTANTS` (float64)."""
-        self._tables = p.engine_map.tables()
+        self.engine_tables = p.engine_map.tables()
+        """The engine map as the compiled step reads it (:meth:`EngineMap.tables`)."""
         # Engine revolutions per rear wheel revolution, by gear (0: neutral).
         self._ratios = tuple(0.0 if gear == 0 else p.gear_ratios[gear - 1] * p.final_drive_ratio
                              for gear in range(p.gears + 1))
@@ -395,7 +396,7 @@ class MotorcycleLongitudinalModel:
     def engine_torque(self, throttle: float, speed: float) -> float:
         """Engine torque [N·m] at the rider's ``throttle`` and engine ``speed`` [rad/s],
         idle governor included."""
-        return float(_engine_torque(self.constants, *self._tables, throttle, speed))
+        return float(_engine_torque(self.constants, *self.engine_tables, throttle, speed))
 
     def tyre_force(self, speed: float, wheel_speed: float, radius: float,
                    load: float) -> tuple[float, float, float]:
@@ -409,8 +410,8 @@ class MotorcycleLongitudinalModel:
         if not (math.isfinite(dt) and dt > 0):
             raise InputError("must be > 0 (s)", field="dt", value=dt, has_value=True)
         gear = controls.gear
-        position, speed, front, rear, engine, locked = _step(
-            self.constants, *self._tables, state.position, state.speed,
+        position, speed, front, rear, engine, locked = longitudinal_step(
+            self.constants, *self.engine_tables, state.position, state.speed,
             state.front_wheel_speed, state.rear_wheel_speed, state.engine_speed, state.gear,
             state.clutch_locked, self.overall_ratio(gear), controls.throttle,
             controls.front_brake, controls.rear_brake, controls.clutch, gear, dt)
@@ -497,7 +498,7 @@ def _locked_clutch_torque(c: np.ndarray, speed: float, rear_wheel_speed: float, 
 
 
 @kernel
-def _step(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray, table: np.ndarray,
+def longitudinal_step(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray, table: np.ndarray,
           position: float, speed: float, front: float, rear: float, engine_speed: float,
           state_gear: int, state_locked: bool, ratio: float, throttle: float,
           front_brake_lever: float, rear_brake_lever: float, clutch: float, gear: int,

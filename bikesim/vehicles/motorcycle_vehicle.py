@@ -25,6 +25,7 @@ import numpy as np
 
 from bikesim.errors import BikesimError, InputError
 from bikesim.foundation.geometry import RiderPath
+from bikesim.foundation.jit import kernel
 from bikesim.foundation.signal_names import (
     BIKE_ACCEL,
     BIKE_CLUTCH_LOCKED,
@@ -51,7 +52,7 @@ from bikesim.foundation.signal_names import (
     RIDER_UPRIGHT_SUPPORT,
     Signal,
 )
-from bikesim.sim.component import Component, TrialContext
+from bikesim.sim.component import Component, QuietLimits, TrialContext
 from bikesim.vehicles.motorcycle_lateral import (
     FRONT_FORCE,
     HEADING,
@@ -76,6 +77,7 @@ from bikesim.vehicles.motorcycle_longitudinal import (
     MotorcycleLongitudinalModel,
     MotorcycleLongitudinalParams,
     RiderControls,
+    longitudinal_step,
 )
 
 FullState = tuple[float, float, float, float, float, float, float, float, float, float, float]
@@ -87,6 +89,44 @@ order of :mod:`bikesim.vehicles.motorcycle_lateral` (SI units, SAE signs)."""
 def _upright(x: float, y: float, heading: float) -> FullState:
     """Upright straight running with A at (x, y) [m] and yaw ``heading`` [rad]."""
     return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, x, y, heading)
+
+@kernel
+def _quiet_upright_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
+                         table: np.ndarray, position: float, speed: float, front: float,
+                         rear: float, engine_speed: float, state_gear: int, locked: bool,
+                         ratio: float, throttle: float, front_brake: float, rear_brake: float,
+                         clutch: float, gear: int, dt: float, x: float, y: float,
+                         heading: float, ahead: float, ticks: int, front_at: float,
+                         rear_at: float, length: float, speed_above: float
+                         ) -> tuple[int, float, float, float, float, float, bool, float, float,
+                                    float]:
+    """Up to ``ticks`` of :meth:`MotorcycleVehicle.step`'s arithmetic while held upright on
+    the path with the controls held, ending before a tick after which the motorcycle
+    stands still, its front (``ahead`` [m] before A) reaches ``front_at`` or its rear (the
+    front less ``length``) ``rear_at`` [m], or its speed exceeds ``speed_above`` [m/s]:
+    (ticks advanced, the longitudinal state's position, speed, wheel spins, engine speed
+    and clutch lock, the speed a tick before, and A's x and y [m])."""
+    cos_heading, sin_heading = math.cos(heading), math.sin(heading)
+    front_along = x + ahead * cos_heading
+    previous_speed = speed
+    for advanced in range(ticks):
+        (new_position, new_speed, new_front, new_rear, new_engine,
+         new_locked) = longitudinal_step(c, throttles, speeds_rpm, table, position, speed, front,
+                                         rear, engine_speed, state_gear, locked, ratio, throttle,
+                                         front_brake, rear_brake, clutch, gear, dt)
+        distance = new_position - position
+        new_x = x + distance * cos_heading
+        new_front_along = new_x + ahead * cos_heading
+        if (new_speed == 0.0 or new_front_along == front_along or new_front_along >= front_at
+                or new_front_along - length >= rear_at or new_speed > speed_above):
+            return advanced, position, speed, front, rear, engine_speed, locked, previous_speed, x, y
+        y = y + distance * sin_heading
+        previous_speed = speed
+        position, speed, front, rear, engine_speed = (new_position, new_speed, new_front,
+                                                      new_rear, new_engine)
+        locked, state_gear, x, front_along = new_locked, gear, new_x, new_front_along
+    return ticks, position, speed, front, rear, engine_speed, locked, previous_speed, x, y
+
 
 # Past this roll the motorcycle lies on the ground (as in motorcycle_lateral).
 _MAX_ROLL = math.radians(80.0)
@@ -262,6 +302,7 @@ class MotorcycleVehicle(Component):
 
     role = "vehicle_dynamics"
     name = "motorcycle"
+    advances_quietly = True
     writes: tuple[Signal, ...] = (BIKE_S, BIKE_SPEED, BIKE_ACCEL, BIKE_X, BIKE_Y,
                                BIKE_HEADING, BIKE_LEAN, BIKE_STEER, BIKE_LEAN_RATE,
                                BIKE_STEER_RATE, BIKE_YAW, BIKE_OFFSET, BIKE_ENGINE_RPM,
@@ -327,6 +368,34 @@ class MotorcycleVehicle(Component):
             self.state = self.stepper.step(self.state, bus[RIDER_STEER_TORQUE],
                                            0.5 * (before.speed + after.speed), self.period_s)
         self._publish((after.speed - before.speed) / self.period_s)
+
+    def advance_quietly(self, tick: int, ticks: int, limits: QuietLimits) -> int:
+        """:meth:`step` for up to ``ticks`` ticks in one compiled call (see
+        :class:`~bikesim.sim.master.Master`), while the rider holds the motorcycle upright on
+        the path with the controls of its last step."""
+        bus = self.bus
+        key = (bus[RIDER_THROTTLE], bus[RIDER_FRONT_BRAKE], bus[RIDER_REAR_BRAKE],
+               bus[RIDER_CLUTCH], bus[RIDER_GEAR])
+        if key != self._control_key or not bus[RIDER_UPRIGHT_SUPPORT] or self._resting:
+            return 0  # new controls are validated, and leaning is stepped, by step()
+        model = self.longitudinal_model
+        controls = self._controls
+        before = self.longitudinal
+        heading = self.state[HEADING]
+        (advanced, position, speed, front, rear, engine, locked, previous_speed, x,
+         y) = _quiet_upright_ticks(
+            model.constants, *model.engine_tables, before.position, before.speed,
+            before.front_wheel_speed, before.rear_wheel_speed, before.engine_speed, before.gear,
+            before.clutch_locked, model.overall_ratio(controls.gear), controls.throttle,
+            controls.front_brake, controls.rear_brake, controls.clutch, controls.gear,
+            self.period_s, self.state[X], self.state[Y], heading,
+            self.front_reach - self._rear_to_a, ticks, *limits)
+        if advanced:
+            self.longitudinal = LongitudinalState(position, speed, front, rear, engine,
+                                                  controls.gear, locked)
+            self.state = _upright(x, y, heading)
+            self._publish((speed - previous_speed) / self.period_s)
+        return advanced
 
     def rear_contact(self) -> tuple[float, float]:
         """World position (x, y) [m] of the rear tyre's contact."""
