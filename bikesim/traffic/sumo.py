@@ -17,6 +17,7 @@ from types import TracebackType
 from typing import Any
 
 import libsumo
+from libsumo import _libsumo
 
 from bikesim.errors import SumoAlreadyRunningError, SumoError
 
@@ -47,6 +48,14 @@ EGO_ID = "bikesim.ego"
 """The SUMO id of the rider's bicycle."""
 
 _open_simulation: SumoSimulation | None = None
+
+# The compiled calls behind libsumo's Python wrappers, for the per-step path.
+# ``libsumo.simulationStep`` also runs traci's step listeners after the step; bikesim
+# registers none, so the step itself is all it does here, and the wrapper's dispatch
+# costs about as much per step as SUMO's own step once the last vehicle has gone.
+_simulation_step = _libsumo.simulation_step
+_simulation_time = _libsumo.simulation_getTime
+_subscription_results = _libsumo.vehicle_getAllSubscriptionResults
 
 
 def sumo_version() -> str:
@@ -204,8 +213,8 @@ class SumoSimulation:
         The time is SUMO's own clock less one step (see the module doc), so an
         interrupted call can never leave bikesim counting steps SUMO did not take.
         """
-        libsumo.simulationStep()
-        return round(float(libsumo.simulation.getTime()) * 1e9) - self.step_ns
+        _simulation_step(0.0)
+        return round(float(_simulation_time()) * 1e9) - self.step_ns
 
     def subscribe(self, vehicle_id: str) -> None:
         """Receive a vehicle's lane position every step."""
@@ -215,7 +224,7 @@ class SumoSimulation:
         libsumo.vehicle.unsubscribe(vehicle_id)
 
     def subscription_results(self) -> dict[str, dict[int, Any]]:
-        return libsumo.vehicle.getAllSubscriptionResults()  # type: ignore[no-any-return]
+        return _subscription_results()  # type: ignore[no-any-return]
 
     def sumo_time_ns(self) -> int:
         """SUMO's own clock, which runs one step ahead of the state (see module doc)."""
