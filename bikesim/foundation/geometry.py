@@ -180,7 +180,10 @@ def footprints_overlap(a: Footprint, b: Footprint) -> bool:
     circles = 0.5 * (math.hypot(a[3], a[4]) + math.hypot(b[3], b[4]))
     if dx * dx + dy * dy > circles * circles * (1.0 + 1e-9):
         return False
-    return all(abs(dx * nx + dy * ny) <= reach for nx, ny, reach in _separating_axes(a, b))
+    (n1x, n1y, reach1), (n2x, n2y, reach2), (n3x, n3y, reach3), (n4x, n4y, reach4) = (
+        _separating_axes(a, b))
+    return (abs(dx * n1x + dy * n1y) <= reach1 and abs(dx * n2x + dy * n2y) <= reach2
+            and abs(dx * n3x + dy * n3y) <= reach3 and abs(dx * n4x + dy * n4y) <= reach4)
 
 
 def sumo_angle_to_heading(angle_deg: float) -> float:
@@ -195,13 +198,19 @@ def _corner_distances(a: Footprint, b: Footprint) -> float:
     bx, by, bh, bl, bw = b
     ca, sa, cb, sb = math.cos(ah), math.sin(ah), math.cos(bh), math.sin(bh)
     hl, hw, half_l, half_w = 0.5 * al, 0.5 * aw, 0.5 * bl, 0.5 * bw
+    # Corner (i, j), i and j ±1, lies at (ax + i·hl·ca − j·hw·sa, ay + i·hl·sa + j·hw·ca):
+    # a product with ±1 only flips the sign and x + (−y) is x − y, so the four
+    # corners below are those sums to the bit, in the same order.
+    lc, ls, wc, ws = hl * ca, hl * sa, hw * ca, hw * sa
     best = math.inf
-    for i, j in ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)):
-        dx = ax + i * hl * ca - j * hw * sa - bx
-        dy = ay + i * hl * sa + j * hw * ca - by
+    for dx, dy in ((ax + lc - ws - bx, ay + ls + wc - by), (ax - lc - ws - bx, ay - ls + wc - by),
+                   (ax - lc + ws - bx, ay - ls - wc - by), (ax + lc + ws - bx, ay + ls - wc - by)):
         along = abs(dx * cb + dy * sb) - half_l
         across = abs(-dx * sb + dy * cb) - half_w
-        best = min(best, math.hypot(max(along, 0.0), max(across, 0.0)))
+        # max(v, 0.0) and min(best, d) as the built-ins decide them (NaN kept alike).
+        distance = math.hypot(0.0 if along < 0.0 else along, 0.0 if across < 0.0 else across)
+        if distance < best:
+            best = distance
     return best
 
 
@@ -250,7 +259,11 @@ def time_to_overlap(a: Footprint, a_velocity: tuple[float, float], b: Footprint,
         t1, t2 = (-reach - gap) / closing, (reach - gap) / closing
         if t1 > t2:
             t1, t2 = t2, t1
-        enter, leave = max(enter, t1), min(leave, t2)
+        # max(enter, t1) and min(leave, t2), as the built-ins decide them.
+        if t1 > enter:
+            enter = t1
+        if t2 < leave:
+            leave = t2
         if enter > leave:
             return math.inf
     return enter

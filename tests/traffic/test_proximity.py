@@ -73,6 +73,31 @@ def test_distance_is_the_closest_pair_of_boundary_points(a: Footprint, b: Footpr
     assert brute - distance <= longest_step
 
 
+def _point_to_rectangle(px: float, py: float, f: Footprint) -> float:
+    """A point's distance to a rectangle: in the rectangle's own frame, the length of the
+    point's excess over its half length and half width."""
+    x, y, heading, length, width = f
+    c, s = math.cos(heading), math.sin(heading)
+    dx, dy = px - x, py - y
+    along = abs(dx * c + dy * s) - 0.5 * length
+    across = abs(-dx * s + dy * c) - 0.5 * width
+    return math.hypot(max(along, 0.0), max(across, 0.0))
+
+
+@settings(max_examples=200, deadline=None)
+@given(footprints, footprints)
+def test_the_distance_of_rectangles_apart_is_that_of_the_nearest_corner_to_the_bit(
+        a: Footprint, b: Footprint) -> None:
+    """Two disjoint rectangles are closest at a corner of one of them; the distance is
+    computed corner by corner from the corners as footprint_corners writes them, in the
+    same floating-point operations, so it agrees exactly, not only to rounding."""
+    if footprints_overlap(a, b):
+        return
+    nearest = min(min(_point_to_rectangle(px, py, b) for px, py in footprint_corners(a)),
+                  min(_point_to_rectangle(qx, qy, a) for qx, qy in footprint_corners(b)))
+    assert footprint_distance(a, b) == nearest
+
+
 def test_head_on_time_to_collision_is_the_gap_over_the_closing_speed() -> None:
     a: Footprint = (0.0, 0.0, 0.0, 2.0, 1.0)
     b: Footprint = (10.0, 0.0, math.pi, 2.0, 1.0)
