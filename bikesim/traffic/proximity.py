@@ -55,29 +55,41 @@ class ProximityMeter:
         self.ttc = {lane: Minimum() for lane in lanes}
         self.horizon = horizon
         self._bike_radius = 0.5 * math.hypot(bike_length, bike_width)
+        # What follows from a row's SUMO angle and from its length and width alone, kept
+        # per value seen: a lane has one angle per segment and a stream a few sizes, so
+        # both stay small, and each is computed by the same operations as before.
+        self._directions: dict[float, tuple[float, float, float]] = {}  # heading, cos, sin
+        self._reaches: dict[tuple[float, float], float] = {}  # both bounding radii [m]
 
     def observe(self, stamp_ns: int, bike: Footprint, bike_velocity: tuple[float, float],
                 vehicles: Sequence[tuple[Any, ...]]) -> None:
         """Take one SUMO step's vehicles (rows of ``VEHICLE_FIELDS``) into the minima."""
         bx, by = bike[0], bike[1]
         bvx, bvy = bike_velocity
+        directions, reaches = self._directions, self._reaches
+        distances, ttcs = self.distance, self.ttc
         for vehicle_id, _type, lane, x, y, angle, speed, _pos, length, width, _read in vehicles:
-            heading = sumo_angle_to_heading(angle)
-            ux, uy = math.cos(heading), math.sin(heading)
+            direction = directions.get(angle)
+            if direction is None:
+                heading = sumo_angle_to_heading(angle)
+                direction = directions[angle] = (heading, math.cos(heading), math.sin(heading))
+            heading, ux, uy = direction
             # SUMO places a vehicle by its front bumper; the footprint is centred.
             cx, cy = x - 0.5 * length * ux, y - 0.5 * length * uy
             dx, dy = cx - bx, cy - by
-            reach = self._bike_radius + 0.5 * math.hypot(length, width)
+            reach = reaches.get((length, width))
+            if reach is None:
+                reach = reaches[length, width] = self._bike_radius + 0.5 * math.hypot(length, width)
             centre_distance = math.hypot(dx, dy)
             clearance_bound = centre_distance - reach  # the footprints are at least this far apart
             vehicle: Footprint | None = None
-            closest = self.distance[lane]
+            closest = distances[lane]
             if clearance_bound < closest.value:
                 vehicle = (cx, cy, heading, length, width)
                 distance = footprint_distance(bike, vehicle)
                 if distance < closest.value:
                     closest.value, closest.stamp_ns, closest.vehicle = distance, stamp_ns, vehicle_id
-            soonest = self.ttc[lane]
+            soonest = ttcs[lane]
             wx, wy = speed * ux - bvx, speed * uy - bvy
             if clearance_bound > 0.0:
                 # The bounding circles first touch at τ solving |d + τ·w| = reach: a lower
