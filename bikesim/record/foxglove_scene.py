@@ -280,7 +280,7 @@ class VehicleSceneEncoder:
     message. One encoder serves one trial, in which an id names one vehicle.
     """
 
-    __slots__ = ("_lifetime_s", "_vehicles")
+    __slots__ = ("_lifetime_json", "_lifetime_s", "_vehicles")
 
     def __init__(self, lifetime_s: float) -> None:
         vehicle_scene(0, (), lifetime_s)  # the same check of the lifetime
@@ -288,32 +288,40 @@ class VehicleSceneEncoder:
         # (id, SUMO angle) -> (JSON up to the cube's x, the cube centre's offsets from
         # the front bumper [m])
         self._vehicles: dict[tuple[str, float], tuple[bytes, float, float]] = {}
+        # What follows an entity's stamp: its lifetime, the same in every message, the
+        # entity's end and the comma before the next entity.
+        self._lifetime_json = b',"lifetime":' + orjson.dumps(duration_of(lifetime_s)) + b"},"
 
     def encode(self, stamp_ns: int, rows: Iterable[Sequence[Any]]) -> bytes:
         """The traffic at ``stamp_ns`` [ns]: ``rows`` as :func:`vehicle_scene` takes them."""
         vehicles = self._vehicles
         heads = []
         coordinates: list[float] = []
-        for row in rows:
-            vehicle_id, x, y, angle = row[0], row[3], row[4], row[5]
+        for vehicle_id, vehicle_type, lane, x, y, angle, _speed, _pos, length, width, _read in rows:
             template = vehicles.get((vehicle_id, angle))
             if template is None:
                 template = vehicles[vehicle_id, angle] = _vehicle_template(
-                    vehicle_id, row[1], row[2], angle, row[8], row[9], self._lifetime_s)
+                    vehicle_id, vehicle_type, lane, angle, length, width, self._lifetime_s)
             head, back_x, back_y = template
             heads.append(head)
             coordinates += (x - back_x, y - back_y)
         if not heads:
             return _NO_VEHICLES
-        stamp_and_lifetime = orjson.dumps({"timestamp": time_of(stamp_ns),
-                                           "lifetime": duration_of(self._lifetime_s)})
-        ending = b"}}}]," + stamp_and_lifetime[1:] + b","  # closes the cube, then the entity
-        numbers = iter(orjson.dumps(coordinates)[1:-1].split(b","))
-        parts = [b'{"deletions":[],"entities":[']
-        for head, x_json, y_json in zip(heads, numbers, numbers, strict=False):
-            parts += (head, x_json, b',"y":', y_json, ending)
-        parts[-1] = ending[:-1] + b"]}"
-        return b"".join(parts)
+        # time_of(stamp_ns) as orjson writes it; the cube, then the entity, closes after it.
+        sec, nsec = divmod(stamp_ns, _NS_PER_S)
+        ending = b'}}}],"timestamp":{"sec":%d,"nsec":%d}' % (sec, nsec) + self._lifetime_json
+        numbers = orjson.dumps(coordinates)[1:-1].split(b",")
+        # Each vehicle is head, x, ',"y":', y, ending; one join writes them all, and the
+        # last entity's comma becomes the end of the list and of the message.
+        parts: list[bytes] = [b"", b"", _Y_KEY, b"", ending] * len(heads)
+        parts[0::5] = heads
+        parts[1::5] = numbers[0::2]
+        parts[3::5] = numbers[1::2]
+        return _ENTITIES_KEY + b"".join(parts)[:-1] + b"]}"
+
+
+_Y_KEY: Final = b',"y":'
+_ENTITIES_KEY: Final = b'{"deletions":[],"entities":['
 
 
 @lru_cache(maxsize=4096)  # a batch meets the same vehicles trial after trial
