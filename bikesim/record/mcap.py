@@ -12,6 +12,7 @@ Python reader with CRC validation.
 from __future__ import annotations
 
 import os
+import queue
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -48,42 +49,73 @@ class _BackgroundFsync:
 
     fsync takes about a millisecond here and releases the GIL, so the trial
     goes on while the disk catches up. :meth:`drain` waits for the last one.
+    One thread per process (:func:`_fsync_queue`) serves every trial file, so a
+    trial does not wait for a thread to be created and scheduled, which on a
+    loaded machine took about two milliseconds per trial.
     """
 
     def __init__(self, path: Path) -> None:
         self._path = path
-        self._wanted = threading.Event()
-        self._stop = False
+        self._queued = False  # a request waits in the queue; guarded by _FSYNC_LOCK
         self._idle = threading.Event()
         self._idle.set()
-        self._error: OSError | None = None
-        self._thread = threading.Thread(target=self._run, name="bikesim-fsync", daemon=True)
-        self._thread.start()
+        self._error: Exception | None = None
 
     def request(self) -> None:
-        self._idle.clear()
-        self._wanted.set()
-
-    def _run(self) -> None:
-        while True:
-            self._wanted.wait()
-            self._wanted.clear()
-            if self._stop:
+        with _FSYNC_LOCK:
+            self._idle.clear()
+            if self._queued:  # the fsync still to come covers this request too
                 return
-            try:
-                _fsync_path(self._path)
-            except OSError as exc:
-                self._error = exc
-            if not self._wanted.is_set():
+            self._queued = True
+        _fsync_queue().put(self)
+
+    def run(self) -> None:
+        """The fsync itself, on the fsync thread."""
+        with _FSYNC_LOCK:
+            self._queued = False
+        try:
+            _fsync_path(self._path)
+        except Exception as exc:  # raised by drain; the thread goes on serving other files
+            self._error = exc
+        with _FSYNC_LOCK:
+            if not self._queued:  # a request made during the fsync waits for its own
                 self._idle.set()
 
     def drain(self) -> None:
         self._idle.wait()
-        self._stop = True
-        self._wanted.set()
-        self._thread.join()
         if self._error is not None:
             raise self._error
+
+
+_FSYNC_LOCK = threading.Lock()
+_fsync_requests: queue.SimpleQueue[_BackgroundFsync] | None = None
+
+
+def _fsync_queue() -> queue.SimpleQueue[_BackgroundFsync]:
+    """The queue the fsync thread serves, the thread started on first use."""
+    global _fsync_requests
+    with _FSYNC_LOCK:
+        if _fsync_requests is None:
+            requests: queue.SimpleQueue[_BackgroundFsync] = queue.SimpleQueue()
+
+            def serve() -> None:
+                while True:
+                    requests.get().run()
+
+            threading.Thread(target=serve, name="bikesim-fsync", daemon=True).start()
+            _fsync_requests = requests
+        return _fsync_requests
+
+
+def _forget_fsync_thread() -> None:
+    """A forked child has no fsync thread (and may hold the lock a parent's thread held):
+    it starts its own."""
+    global _FSYNC_LOCK, _fsync_requests
+    _FSYNC_LOCK = threading.Lock()
+    _fsync_requests = None
+
+
+os.register_at_fork(after_in_child=_forget_fsync_thread)
 
 
 class TrialWriter:
