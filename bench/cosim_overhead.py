@@ -13,6 +13,12 @@ which the traffic does only for yielding vehicles, reading non-yielding ones nea
 their conflict points); and the full trial without the rider's bicycle in SUMO
 (``traffic.ego: off``), ``overhead_vs_bare_sumo_ego_off``. Prints JSON.
 
+Bare stepping is libsumo's public ``libsumo.simulationStep()``, as a script of its own
+would call it (and as the figures before bikesim stepped through libsumo's compiled call
+were measured). ``*_vs_bare_compiled_step`` are the same times against bare stepping
+through that compiled call (``SumoSimulation.step``), which skips the public wrapper's
+step-listener bookkeeping: the floor of what any caller can reach.
+
     python bench/cosim_overhead.py [--repeats N] [--experiment FILE]
 """
 
@@ -26,6 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import libsumo
 import numpy as np
 
 from bikesim.protocol.load import LoadedExperiment, load_experiment
@@ -53,15 +60,17 @@ def full_trial(loaded: LoadedExperiment, out: Path) -> tuple[float, int, float]:
     return wall, result.sumo_steps, result.summary["duration"]
 
 
-def bare_sumo(loaded: LoadedExperiment, steps: int) -> float:
-    """Wall seconds to start SUMO, queue the same vehicles and step ``steps`` times."""
+def bare_sumo(loaded: LoadedExperiment, steps: int, *, compiled_step: bool = False) -> float:
+    """Wall seconds to start SUMO, queue the same vehicles and step ``steps`` times, with
+    ``libsumo.simulationStep()`` (or, ``compiled_step``, the adapter's compiled call)."""
     plan = loaded.trials[0]
     step_ns = seconds_to_ns(loaded.experiment.traffic.step_length)
     started = time.perf_counter()
     with SumoSimulation(loaded.scenario.net_file, step_ns, seed=0) as simulation:
         load_stream(simulation, loaded.scenario.crossings, planned_vehicles(loaded, plan))
+        step = simulation.step if compiled_step else libsumo.simulationStep
         for _ in range(steps):
-            simulation.step()
+            step()
     return time.perf_counter() - started
 
 
@@ -112,6 +121,7 @@ def main() -> None:
         "traffic": loaded.experiment.traffic.model_copy(update={"ego": "off"})}))
     full: list[float] = []
     bare: list[float] = []
+    bare_compiled: list[float] = []
     traffic: list[float] = []
     reading: list[float] = []
     full_no_ego: list[float] = []
@@ -121,22 +131,26 @@ def main() -> None:
             wall, steps, duration = full_trial(loaded, Path(folder) / f"trial-{repeat}.mcap")
             full.append(wall)
             bare.append(bare_sumo(loaded, steps))
+            bare_compiled.append(bare_sumo(loaded, steps, compiled_step=True))
             traffic.append(traffic_only(loaded, steps))
             reading.append(bare_sumo_reading(loaded, steps))
             full_no_ego.append(full_trial(no_ego, Path(folder) / f"no-ego-{repeat}.mcap")[0])
     ratios = [f / b for f, b in zip(full, bare, strict=True)]
 
-    def median_ratio(times: list[float]) -> float:
-        return round(statistics.median(t / b for t, b in zip(times, bare, strict=True)), 3)
+    def median_ratio(times: list[float], baseline: list[float] = bare) -> float:
+        return round(statistics.median(t / b for t, b in zip(times, baseline, strict=True)), 3)
 
     print(json.dumps({
         "overhead_vs_bare_sumo": round(statistics.median(ratios), 3),
         "overhead_vs_bare_sumo_ego_off": median_ratio(full_no_ego),
         "traffic_only_vs_bare_sumo": median_ratio(traffic),
         "bare_sumo_reading_positions_vs_bare_sumo": median_ratio(reading),
+        "overhead_vs_bare_compiled_step": median_ratio(full, bare_compiled),
+        "traffic_only_vs_bare_compiled_step": median_ratio(traffic, bare_compiled),
         "realtime_factor": round(duration / statistics.median(full), 1),
         "full_trial_s_median": round(statistics.median(full), 4),
         "bare_sumo_s_median": round(statistics.median(bare), 4),
+        "bare_compiled_step_s_median": round(statistics.median(bare_compiled), 4),
         "simulated_s": duration,
         "sumo_steps": steps,
         "master_ticks_per_s": round(duration / loaded.clock.dt / statistics.median(full)),
