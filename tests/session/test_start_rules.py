@@ -103,10 +103,23 @@ def test_a_rider_who_rolls_at_first_gets_no_traffic_until_settled_at_the_kerb(tm
     _check_stream_runs_from(view.summary, start)
 
 
+class _StartedPacer(Pacer):
+    """The real pacer, telling when tick 0 became due (the trial's setup before it, SUMO's
+    start among it, takes longer on a loaded machine)."""
+
+    def __init__(self, dt: float) -> None:
+        super().__init__(dt)
+        self.started = threading.Event()
+
+    def start(self) -> None:
+        super().start()
+        self.started.set()
+
+
 def _realtime_go(folder: Path, give_go: Any) -> tuple[TrialResult, float]:
     """A real-time trial of a scripted rider under ``operator_go``; ``give_go(control)``
-    runs on a thread of its own and returns when it gave Go. Returns the result and the
-    Go's time [s, ``time.monotonic()``] as the giver took it."""
+    runs on a thread of its own once the trial's tick 0 is due and returns when it gave Go.
+    Returns the result and the Go's time [s, ``time.monotonic()``] as the giver took it."""
     loaded = _loaded(folder, {"rule": "operator_go", "go_port": None})
     plan = loaded.trials_for("P01")[0]
     warm_up(loaded, plan, "P01")
@@ -114,13 +127,20 @@ def _realtime_go(folder: Path, give_go: Any) -> tuple[TrialResult, float]:
     script.write_text(WAITING_SCRIPT)
     rider, link = load_script(script), loaded.experiment.rig.link  # type: ignore[union-attr]
     control = SessionControl()
+    pacer = _StartedPacer(loaded.clock.dt)
     given: list[float] = []
-    giver = threading.Thread(target=lambda: given.append(give_go(control)))
+
+    def give_once_started() -> None:
+        if pacer.started.wait(timeout=60.0):
+            given.append(give_go(control))
+
+    giver = threading.Thread(target=give_once_started)
     giver.start()
-    result = run_trial(loaded, plan, "P01", folder / "trial.mcap", pacer=Pacer(loaded.clock.dt),
+    result = run_trial(loaded, plan, "P01", folder / "trial.mcap", pacer=pacer,
                        controls=lambda wiring, dt: ScriptedRider(rider, link, dt, wiring),
                        control=control)
     giver.join()
+    assert given, "the trial's tick 0 never came"
     return result, given[0]
 
 
