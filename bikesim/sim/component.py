@@ -9,6 +9,7 @@ from typing import Any, ClassVar, Literal, NamedTuple, get_args
 
 import numpy as np
 
+from bikesim.foundation.jit import kernel
 from bikesim.foundation.signal_names import Signal
 from bikesim.sim.clock import Clock
 from bikesim.sim.events import EventLog, EventQueue
@@ -55,6 +56,16 @@ class QuietLimits(NamedTuple):
     rear_at: float
     length: float
     speed_above: float
+
+
+@kernel
+def ends_quiet_run(front: float, new_front: float, new_speed: float, front_at: float,
+                   rear_at: float, length: float, speed_above: float) -> bool:
+    """Whether a tick that takes the vehicle's front from ``front`` to ``new_front`` [m] at
+    ``new_speed`` [m/s] must be left to the steps: it stands still, or it crosses one of the
+    :class:`QuietLimits` (``front_at`` ... ``speed_above``)."""
+    return (new_speed == 0.0 or new_front == front or new_front >= front_at
+            or new_front - length >= rear_at or new_speed > speed_above)
 
 
 class Component(ABC):

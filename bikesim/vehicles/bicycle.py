@@ -44,7 +44,7 @@ from bikesim.foundation.signal_names import (
     RIDER_UPRIGHT_SUPPORT,
     Signal,
 )
-from bikesim.sim.component import Component, QuietLimits, TrialContext
+from bikesim.sim.component import Component, QuietLimits, TrialContext, ends_quiet_run
 from bikesim.vehicles.lateral import (
     WhippleLateral,
     heading_change,
@@ -95,8 +95,7 @@ def _quiet_ticks(constants: np.ndarray, s: float, speed: float, crank_angle: flo
         if torque <= 0.0 and speed == 0.0:
             return advanced, s, speed, previous_speed, crank_angle
         new_s, new_speed = advance(constants, s, speed, drive, brake, dt, 0.0, rk4)
-        if (new_s == s or new_speed == 0.0 or new_s >= front_at or new_s - length >= rear_at
-                or new_speed > speed_above):
+        if ends_quiet_run(s, new_s, new_speed, front_at, rear_at, length, speed_above):
             return advanced, s, speed, previous_speed, crank_angle
         if torque > 0.0:
             crank_angle = (crank_angle + (new_s - s) / metres_per_crank_radian) % TWO_PI

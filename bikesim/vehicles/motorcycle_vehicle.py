@@ -52,7 +52,7 @@ from bikesim.foundation.signal_names import (
     RIDER_UPRIGHT_SUPPORT,
     Signal,
 )
-from bikesim.sim.component import Component, QuietLimits, TrialContext
+from bikesim.sim.component import Component, QuietLimits, TrialContext, ends_quiet_run
 from bikesim.vehicles.motorcycle_lateral import (
     FRONT_FORCE,
     HEADING,
@@ -90,6 +90,7 @@ def _upright(x: float, y: float, heading: float) -> FullState:
     """Upright straight running with A at (x, y) [m] and yaw ``heading`` [rad]."""
     return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, x, y, heading)
 
+
 @kernel
 def _quiet_upright_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
                          table: np.ndarray, position: float, speed: float, front: float,
@@ -117,8 +118,8 @@ def _quiet_upright_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.nd
         distance = new_position - position
         new_x = x + distance * cos_heading
         new_front_along = new_x + ahead * cos_heading
-        if (new_speed == 0.0 or new_front_along == front_along or new_front_along >= front_at
-                or new_front_along - length >= rear_at or new_speed > speed_above):
+        if ends_quiet_run(front_along, new_front_along, new_speed, front_at, rear_at, length,
+                          speed_above):
             return advanced, position, speed, front, rear, engine_speed, locked, previous_speed, x, y
         y = y + distance * sin_heading
         previous_speed = speed
