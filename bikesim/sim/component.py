@@ -50,22 +50,27 @@ class QuietLimits(NamedTuple):
     """Where a run of quiet ticks must end (see :class:`~bikesim.sim.master.Master`): before
     the tick after which the vehicle's front [m along the path] reaches ``front_at``, its rear
     (the front less ``length`` [m]) reaches ``rear_at``, or its speed [m/s] exceeds
-    ``speed_above``. The watcher has something to do at such a tick; before it, nothing."""
+    ``speed_above``. The watcher has something to do at such a tick; before it, nothing.
+    With ``still``, the watcher rests while the vehicle's front stands where it is, and the
+    run ends before the tick after which it has moved."""
 
     front_at: float
     rear_at: float
     length: float
     speed_above: float
+    still: bool = False
 
 
 @kernel
-def ends_quiet_run(front: float, new_front: float, new_speed: float, front_at: float,
-                   rear_at: float, length: float, speed_above: float) -> bool:
+def ends_quiet_run(front: float, new_front: float, new_speed: float,
+                   limits: QuietLimits) -> bool:
     """Whether a tick that takes the vehicle's front from ``front`` to ``new_front`` [m] at
-    ``new_speed`` [m/s] must be left to the steps: it stands still, or it crosses one of the
-    :class:`QuietLimits` (``front_at`` ... ``speed_above``)."""
-    return (new_speed == 0.0 or new_front == front or new_front >= front_at
-            or new_front - length >= rear_at or new_speed > speed_above)
+    ``new_speed`` [m/s] must be left to the steps: the front moved while the watcher rests
+    (``limits.still``), or else it stands still or crosses one of the ``limits``."""
+    if limits.still:
+        return new_front != front
+    return (new_speed == 0.0 or new_front == front or new_front >= limits.front_at
+            or new_front - limits.length >= limits.rear_at or new_speed > limits.speed_above)
 
 
 class Component(ABC):

@@ -158,7 +158,7 @@ class Master:
         assert self._quiet_pair is not None
         vehicle, watcher = self._quiet_pair
         limits = watcher.quiet_limits()
-        if limits is None or vehicle.resting or watcher.resting:
+        if limits is None or vehicle.resting:
             return 0
         advanced = vehicle.advance_quietly(tick, ticks, limits)
         if advanced:

@@ -117,12 +117,14 @@ class CrossingDetector(Component):
 
     def quiet_limits(self) -> QuietLimits:
         """Between traffic frames a step has something to do only where the bicycle enters
-        the next lane, leaves one, or starts moving."""
+        the next lane, leaves one, or starts moving; resting at the kerb, only once the
+        bicycle's front has moved."""
         return QuietLimits(self._entry_at, self._exit_at, self.bike_length,
-                           math.inf if self.moving else MOVING_SPEED)
+                           math.inf if self.moving else MOVING_SPEED, still=self.resting)
 
     def after_quiet(self) -> None:
-        self.previous_s, self.previous_speed = self.bus[BIKE_S], self.bus[BIKE_SPEED]
+        if not self.resting:  # a resting step keeps nothing
+            self.previous_s, self.previous_speed = self.bus[BIKE_S], self.bus[BIKE_SPEED]
 
     def finish(self, ctx: TrialContext, end_tick: int) -> None:
         for lane in self.crossings:

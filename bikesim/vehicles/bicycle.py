@@ -83,19 +83,18 @@ class BicycleInputs:
 @kernel
 def _quiet_ticks(constants: np.ndarray, s: float, speed: float, crank_angle: float,
                  torque: float, drive: float, brake: float, dt: float, rk4: bool, ticks: int,
-                 metres_per_crank_radian: float, front_at: float, rear_at: float, length: float,
-                 speed_above: float) -> tuple[int, float, float, float, float]:
+                 metres_per_crank_radian: float,
+                 limits: QuietLimits) -> tuple[int, float, float, float, float]:
     """Up to ``ticks`` of :meth:`BicycleLongitudinal.step`'s arithmetic with its inputs held,
-    ending before a tick after which the bicycle stands still (or would rest), its front
-    reaches ``front_at`` or its rear (the front less ``length``) ``rear_at`` [m], or its speed
-    exceeds ``speed_above`` [m/s]: (ticks advanced, s [m], speed [m/s], the speed a tick
-    before [m/s], crank angle [rad])."""
+    ending before a tick that starts at rest with no drive (the step decides whether it
+    rests) or that :func:`~bikesim.sim.component.ends_quiet_run` leaves to the steps:
+    (ticks advanced, s [m], speed [m/s], the speed a tick before [m/s], crank angle [rad])."""
     previous_speed = speed
     for advanced in range(ticks):
         if torque <= 0.0 and speed == 0.0:
             return advanced, s, speed, previous_speed, crank_angle
         new_s, new_speed = advance(constants, s, speed, drive, brake, dt, 0.0, rk4)
-        if ends_quiet_run(s, new_s, new_speed, front_at, rear_at, length, speed_above):
+        if ends_quiet_run(s, new_s, new_speed, limits):
             return advanced, s, speed, previous_speed, crank_angle
         if torque > 0.0:
             crank_angle = (crank_angle + (new_s - s) / metres_per_crank_radian) % TWO_PI
@@ -201,7 +200,7 @@ class BicycleLongitudinal(Component):
         brake = bus[RIDER_FRONT_BRAKE_FORCE] + bus[RIDER_REAR_BRAKE_FORCE]
         advanced, s, speed, previous_speed, crank_angle = _quiet_ticks(
             self.model.constants, self.s, self.speed, self.crank_angle, torque, drive, brake,
-            self.period_s, self._rk4, ticks, self._metres_per_crank_radian, *limits)
+            self.period_s, self._rk4, ticks, self._metres_per_crank_radian, limits)
         if advanced:
             self.s, self.speed, self.crank_angle = s, speed, crank_angle
             # Every tick advanced moved the bicycle (a stop ends the run before it).
@@ -242,8 +241,6 @@ class WhippleBicycle(BicycleLongitudinal):
     ``bike.s`` is the front's distance along the path, ``bike.x``/``bike.y`` the
     front of the footprint and ``bike.heading`` the world heading [rad].
     """
-
-    advances_quietly = False  # a quiet run advances the straight-path model only
 
     def __init__(self, params: LongitudinalParams, path: RiderPath, period_s: float,
                  lateral: WhippleLateral, *, length: float, steer_input: SteerInput = "torque",
@@ -310,6 +307,26 @@ class WhippleBicycle(BicycleLongitudinal):
                           bus[self._angle], bus[self._rate], bus[self._accel], self._rk4)
         self._rest_is_published = state[_SPEED] == 0.0 and speed0 == 0.0 and supported
         self._publish_state()
+
+    def advance_quietly(self, tick: int, ticks: int, limits: QuietLimits) -> int:
+        """:meth:`step` for up to ``ticks`` ticks in one compiled call (see
+        :class:`~bikesim.sim.master.Master`); only with the model's own speed."""
+        if self._speed_signal is not None:
+            return 0
+        bus = self.bus
+        by_angle = self.steer_input == "angle"
+        advanced = _quiet_whipple(
+            self._path_constants, self.model.constants, self.lateral.constants, self._state,
+            bus[self._pedal], bus[RIDER_FRONT_BRAKE_FORCE] + bus[RIDER_REAR_BRAKE_FORCE],
+            bus[RIDER_UPRIGHT_SUPPORT], by_angle, bus[RIDER_LEAN_TORQUE],
+            0.0 if by_angle else bus[RIDER_STEER_TORQUE],
+            bus[self._angle] if by_angle else 0.0, bus[self._rate] if by_angle else 0.0,
+            bus[self._accel] if by_angle else 0.0, self._rk4, ticks, limits)
+        if advanced:
+            # Every tick advanced moved the bicycle (a stop ends the run before it).
+            self._rest_is_published = False
+            self._publish_state()
+        return advanced
 
     def _publish_state(self) -> None:
         # One conversion of the whole array to floats, then plain dict stores: the
@@ -444,3 +461,25 @@ def _publish_whipple(c: np.ndarray, lateral: np.ndarray, x: np.ndarray) -> None:
     # Offset of the rear contact to the right of the path (right normal of the path).
     rx, ry = x[_REAR_X] - c[_START_X], x[_REAR_Y] - c[_START_Y]
     x[_OFFSET] = rx * c[_SIN] - ry * c[_COS]
+
+
+@kernel
+def _quiet_whipple(c: np.ndarray, longitudinal: np.ndarray, lateral: np.ndarray, x: np.ndarray,
+                   torque: float, brake: float, supported: bool, by_angle: bool,
+                   lean_torque: float, steer_torque: float, angle: float, rate: float,
+                   accel: float, rk4: bool, ticks: int, limits: QuietLimits) -> int:
+    """Up to ``ticks`` of :func:`_step_whipple` on ``x`` with its inputs held, ending before
+    a tick that starts at rest with no drive (the step decides whether it rests) or that
+    :func:`~bikesim.sim.component.ends_quiet_run` leaves to the steps: the ticks advanced.
+    ``x`` holds the state after the last of them."""
+    before = np.empty_like(x)
+    for advanced in range(ticks):
+        if torque <= 0.0 and x[_SPEED] == 0.0:
+            return advanced
+        before[:] = x
+        _step_whipple(c, longitudinal, lateral, x, torque, brake, np.nan, supported, by_angle,
+                      lean_torque, steer_torque, angle, rate, accel, rk4)
+        if ends_quiet_run(before[_FRONT_S], x[_FRONT_S], x[_SPEED], limits):
+            x[:] = before
+            return advanced
+    return ticks

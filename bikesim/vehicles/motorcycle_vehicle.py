@@ -25,7 +25,7 @@ import numpy as np
 
 from bikesim.errors import BikesimError, InputError
 from bikesim.foundation.geometry import RiderPath
-from bikesim.foundation.jit import kernel
+from bikesim.foundation.jit import kernel, larger, smaller
 from bikesim.foundation.signal_names import (
     BIKE_ACCEL,
     BIKE_CLUTCH_LOCKED,
@@ -97,16 +97,15 @@ def _quiet_upright_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.nd
                          rear: float, engine_speed: float, state_gear: int, locked: bool,
                          ratio: float, throttle: float, front_brake: float, rear_brake: float,
                          clutch: float, gear: int, dt: float, x: float, y: float,
-                         heading: float, ahead: float, ticks: int, front_at: float,
-                         rear_at: float, length: float, speed_above: float
+                         heading: float, ahead: float, ticks: int, limits: QuietLimits
                          ) -> tuple[int, float, float, float, float, float, bool, float, float,
                                     float]:
     """Up to ``ticks`` of :meth:`MotorcycleVehicle.step`'s arithmetic while held upright on
-    the path with the controls held, ending before a tick after which the motorcycle
-    stands still, its front (``ahead`` [m] before A) reaches ``front_at`` or its rear (the
-    front less ``length``) ``rear_at`` [m], or its speed exceeds ``speed_above`` [m/s]:
-    (ticks advanced, the longitudinal state's position, speed, wheel spins, engine speed
-    and clutch lock, the speed a tick before, and A's x and y [m])."""
+    the path with the controls held, ending before a tick that
+    :func:`~bikesim.sim.component.ends_quiet_run` leaves to the steps (for the front,
+    ``ahead`` [m] before A) or that leaves the longitudinal state as it was (the step then
+    rests): (ticks advanced, the longitudinal state's position, speed, wheel spins, engine
+    speed and clutch lock, the speed a tick before, and A's x and y [m])."""
     cos_heading, sin_heading = math.cos(heading), math.sin(heading)
     front_along = x + ahead * cos_heading
     previous_speed = speed
@@ -118,8 +117,10 @@ def _quiet_upright_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.nd
         distance = new_position - position
         new_x = x + distance * cos_heading
         new_front_along = new_x + ahead * cos_heading
-        if ends_quiet_run(front_along, new_front_along, new_speed, front_at, rear_at, length,
-                          speed_above):
+        if (ends_quiet_run(front_along, new_front_along, new_speed, limits)
+                or (new_position == position and new_speed == speed and new_front == front
+                    and new_rear == rear and new_engine == engine_speed and gear == state_gear
+                    and new_locked == locked)):
             return advanced, position, speed, front, rear, engine_speed, locked, previous_speed, x, y
         y = y + distance * sin_heading
         previous_speed = speed
@@ -127,6 +128,45 @@ def _quiet_upright_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.nd
                                                       new_rear, new_engine)
         locked, state_gear, x, front_along = new_locked, gear, new_x, new_front_along
     return ticks, position, speed, front, rear, engine_speed, locked, previous_speed, x, y
+
+
+@kernel
+def _quiet_leaning_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
+                         table: np.ndarray, position: float, speed: float, front: float,
+                         rear: float, engine_speed: float, state_gear: int, locked: bool,
+                         ratio: float, throttle: float, front_brake: float, rear_brake: float,
+                         clutch: float, gear: int, dt: float, mech: np.ndarray,
+                         rear_row: np.ndarray, front_row: np.ndarray, large_lean: bool,
+                         state: FullState, steer_torque: float, ahead: float, ticks: int,
+                         limits: QuietLimits) -> tuple[int, float, float, float, float, float,
+                                                       bool, float, FullState]:
+    """Up to ``ticks`` of :meth:`MotorcycleVehicle.step`'s arithmetic while it leans, with the
+    controls and steer torque [N·m] held: the longitudinal step, then Sharp's lateral step
+    (:func:`sharp_step`) at the step's mean speed. It ends before a tick that
+    :func:`~bikesim.sim.component.ends_quiet_run` leaves to the steps (for the front,
+    ``ahead`` [m] before A): (ticks advanced, the longitudinal state's position, speed, wheel
+    spins, engine speed and clutch lock, the speed a tick before, and the full lateral
+    state)."""
+    front_along = state[X] + ahead * math.cos(state[HEADING])
+    previous_speed = speed
+    for advanced in range(ticks):
+        (new_position, new_speed, new_front, new_rear, new_engine,
+         new_locked) = longitudinal_step(c, throttles, speeds_rpm, table, position, speed, front,
+                                         rear, engine_speed, state_gear, locked, ratio, throttle,
+                                         front_brake, rear_brake, clutch, gear, dt)
+        new_state = sharp_step(mech, rear_row, front_row, large_lean, state[0], state[1],
+                               state[2], state[3], state[4], state[5], state[6], state[7],
+                               state[8], state[9], state[10], steer_torque,
+                               0.5 * (speed + new_speed), dt)
+        new_front_along = new_state[X] + ahead * math.cos(new_state[HEADING])
+        if ends_quiet_run(front_along, new_front_along, new_speed, limits):
+            return (advanced, position, speed, front, rear, engine_speed, locked, previous_speed,
+                    state)
+        previous_speed = speed
+        position, speed, front, rear, engine_speed = (new_position, new_speed, new_front,
+                                                      new_rear, new_engine)
+        locked, state_gear, state, front_along = new_locked, gear, new_state, new_front_along
+    return ticks, position, speed, front, rear, engine_speed, locked, previous_speed, state
 
 
 # Past this roll the motorcycle lies on the ground (as in motorcycle_lateral).
@@ -155,7 +195,7 @@ class SharpStepper:
     can make nonzero; the constructor checks that every other entry is zero.
     """
 
-    __slots__ = ("_front", "_large_lean", "_mech", "_rear")
+    __slots__ = ("front", "large_lean", "mech", "rear")
 
     def __init__(self, model: SharpLateralModel) -> None:
         p = model.params
@@ -169,78 +209,107 @@ class SharpStepper:
         tilt_rhs[STEER_RATE] = p.Mf * p.g * p.e + p.front_load * p.an
         tilt = _solve(e_mat, tilt_rhs)
         _check_pattern(a0, a1, b, tilt)
-        self._large_lean = model.large_lean
+        self.large_lean = model.large_lean
 
-        def mech(row: int) -> tuple[float, ...]:
+        def mech(row: int) -> list[float]:
             # δ, φ, Y_r, Y_f, δ̇ (speed-free); ψ̇, δ̇, φ̇ (per unit speed); torque; tilt.
-            return (*(float(a0[row, c]) for c in _PATTERN[row][0]),
-                    *(float(a1[row, c]) for c in _PATTERN[row][1]), float(b[row]), float(tilt[row]))
+            return [*(float(a0[row, c]) for c in _PATTERN[row][0]),
+                    *(float(a1[row, c]) for c in _PATTERN[row][1]), float(b[row]), float(tilt[row])]
 
-        self._mech = tuple(mech(row) for row in _MECHANICAL)
-        self._rear = (float(a0[REAR_FORCE, LATERAL_VELOCITY]), float(a0[REAR_FORCE, YAW_RATE]),
-                      float(a1[REAR_FORCE, ROLL]), float(a1[REAR_FORCE, REAR_FORCE]))
-        self._front = (float(a0[FRONT_FORCE, LATERAL_VELOCITY]), float(a0[FRONT_FORCE, YAW_RATE]),
-                       float(a0[FRONT_FORCE, STEER_RATE]), float(a1[FRONT_FORCE, STEER]),
-                       float(a1[FRONT_FORCE, ROLL]), float(a1[FRONT_FORCE, FRONT_FORCE]))
+        self.mech = np.array([mech(row) for row in _MECHANICAL])
+        """Per mechanical row (lateral, yaw, steer, roll): A0's δ, φ, Y_r, Y_f and δ̇ entries,
+        A1's ψ̇, δ̇ and φ̇, B, and the tilt column."""
+        self.rear = np.array([a0[REAR_FORCE, LATERAL_VELOCITY], a0[REAR_FORCE, YAW_RATE],
+                              a1[REAR_FORCE, ROLL], a1[REAR_FORCE, REAR_FORCE]])
+        """The rear tyre lag row: A0's v and ψ̇ entries, A1's φ and Y_r."""
+        self.front = np.array([a0[FRONT_FORCE, LATERAL_VELOCITY], a0[FRONT_FORCE, YAW_RATE],
+                               a0[FRONT_FORCE, STEER_RATE], a1[FRONT_FORCE, STEER],
+                               a1[FRONT_FORCE, ROLL], a1[FRONT_FORCE, FRONT_FORCE]])
+        """The front tyre lag row: A0's v, ψ̇ and δ̇ entries, A1's δ, φ and Y_f."""
 
     def step(self, state: FullState, steer_torque: float, speed: float, dt: float) -> FullState:
         """Advance the full state by ``dt`` [s] at forward ``speed`` [m/s] with the rider's
         ``steer_torque`` [N·m] held (Sharp 1971; Arioui et al. 2010, eq. 37)."""
-        u = speed
-        # The speed-dependent coefficients, once per step: per mechanical row the
-        # constant term (torque), then δ, φ, Y_r, Y_f, δ̇, ψ̇, φ̇ and the tilt term.
-        rows = [(bb * steer_torque, kd, kp, kyr, kyf, kdd + u * ldd, u * lr, u * ldp, kt)
-                for kd, kp, kyr, kyf, kdd, lr, ldd, ldp, bb, kt in self._mech]
-        rv, rr, rp, ry = self._rear
-        fv, fr, fdd, fd, fp, fy = self._front
-        coefficients = (*rows[0], *rows[1], *rows[2], *rows[3], rv, rr, u * rp, u * ry,
-                        fv, fr, fdd, u * fd, u * fp, u * fy, u, self._large_lean)
-        v, d, p, yr, yf, r, dd, dp, x, y, psi = state
-        h = dt
-        k1 = _rates(coefficients, v, d, p, yr, yf, r, dd, dp, psi)
-        q = 0.5 * h
-        k2 = _rates(coefficients, v + q * k1[0], d + q * k1[1], p + q * k1[2], yr + q * k1[3],
-                    yf + q * k1[4], r + q * k1[5], dd + q * k1[6], dp + q * k1[7], psi + q * k1[10])
-        k3 = _rates(coefficients, v + q * k2[0], d + q * k2[1], p + q * k2[2], yr + q * k2[3],
-                    yf + q * k2[4], r + q * k2[5], dd + q * k2[6], dp + q * k2[7], psi + q * k2[10])
-        k4 = _rates(coefficients, v + h * k3[0], d + h * k3[1], p + h * k3[2], yr + h * k3[3],
-                    yf + h * k3[4], r + h * k3[5], dd + h * k3[6], dp + h * k3[7], psi + h * k3[10])
-        w = h / 6.0
-        return (v + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-                d + w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-                p + w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-                yr + w * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
-                yf + w * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
-                r + w * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
-                dd + w * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]),
-                dp + w * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
-                x + w * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
-                y + w * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
-                psi + w * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]))
+        return sharp_step(self.mech, self.rear, self.front, self.large_lean, *state, steer_torque,
+                          speed, dt)
 
 
-def _rates(c: tuple[float, ...], v: float, d: float, p: float, yr: float, yf: float, r: float,
-           dd: float, dp: float, psi: float) -> FullState:
-    """Time derivative of the full state for the per-step coefficients ``c``."""
-    (c0, vd, vp, vyr, vyf, vdd, vr, vdp, vt,
-     r0, rd, rp, ryr, ryf, rdd, rr, rdp, rt,
-     s0, sd, sp, syr, syf, sdd, sr, sdp, st,
-     p0, pd, pp, pyr, pyf, pdd, pr, pdp, pt,
-     tv, tr, tp, ty, fv, fr, fdd, fd, fp, fy, u, large_lean) = c
+@kernel
+def sharp_step(mech: np.ndarray, rear: np.ndarray, front: np.ndarray, large_lean: bool,
+               v: float, d: float, p: float, yr: float, yf: float, r: float, dd: float,
+               dp: float, x: float, y: float, psi: float, steer_torque: float, speed: float,
+               dt: float) -> FullState:
+    """:meth:`SharpStepper.step` on its coefficients (``mech``, ``rear``, ``front``,
+    ``large_lean``) and the full state ``v`` ... ``psi``: the full state after ``dt`` [s]."""
+    u = speed
+    # The speed-dependent coefficients, once per step: per mechanical row the
+    # constant term (torque), then δ, φ, Y_r, Y_f, δ̇, ψ̇, φ̇ and the tilt term.
+    k = np.empty((4, 9))
+    for row in range(4):
+        m = mech[row]  # δ, φ, Y_r, Y_f, δ̇ (A0); ψ̇, δ̇, φ̇ (A1); B; tilt
+        k[row, 0] = m[8] * steer_torque
+        k[row, 1] = m[0]
+        k[row, 2] = m[1]
+        k[row, 3] = m[2]
+        k[row, 4] = m[3]
+        k[row, 5] = m[4] + u * m[6]
+        k[row, 6] = u * m[5]
+        k[row, 7] = u * m[7]
+        k[row, 8] = m[9]
+    lateral = (rear[0], rear[1], u * rear[2], u * rear[3], front[0], front[1], front[2],
+               u * front[3], u * front[4], u * front[5], u)
+    h = dt
+    k1 = _rates(k, lateral, large_lean, v, d, p, yr, yf, r, dd, dp, psi)
+    q = 0.5 * h
+    k2 = _rates(k, lateral, large_lean, v + q * k1[0], d + q * k1[1], p + q * k1[2],
+                yr + q * k1[3], yf + q * k1[4], r + q * k1[5], dd + q * k1[6], dp + q * k1[7],
+                psi + q * k1[10])
+    k3 = _rates(k, lateral, large_lean, v + q * k2[0], d + q * k2[1], p + q * k2[2],
+                yr + q * k2[3], yf + q * k2[4], r + q * k2[5], dd + q * k2[6], dp + q * k2[7],
+                psi + q * k2[10])
+    k4 = _rates(k, lateral, large_lean, v + h * k3[0], d + h * k3[1], p + h * k3[2],
+                yr + h * k3[3], yf + h * k3[4], r + h * k3[5], dd + h * k3[6], dp + h * k3[7],
+                psi + h * k3[10])
+    w = h / 6.0
+    return (v + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
+            d + w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
+            p + w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
+            yr + w * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
+            yf + w * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
+            r + w * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
+            dd + w * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]),
+            dp + w * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
+            x + w * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
+            y + w * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
+            psi + w * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]))
+
+
+@kernel
+def _rates(k: np.ndarray, lateral: tuple[float, ...], large_lean: bool, v: float, d: float,
+           p: float, yr: float, yf: float, r: float, dd: float, dp: float,
+           psi: float) -> FullState:
+    """Time derivative of the full state for the step's coefficients: ``k``, the mechanical
+    rows', and ``lateral``, the tyre lag rows' (those times the speed where they scale with
+    it) then the speed."""
+    tv, tr, tp, ty, fv, fr, fdd, fd, fp, fy, u = lateral
     if large_lean:
-        roll = min(max(p, -_MAX_ROLL), _MAX_ROLL)
+        roll = smaller(larger(p, -_MAX_ROLL), _MAX_ROLL)
         n = math.tan(roll) - roll  # gravity grows as tan φ, not φ
     else:
         n = 0.0
     ch, sh = math.cos(psi), math.sin(psi)
-    return (c0 + vd * d + vp * p + vyr * yr + vyf * yf + vdd * dd + vr * r + vdp * dp + vt * n,
+    return (k[0, 0] + k[0, 1] * d + k[0, 2] * p + k[0, 3] * yr + k[0, 4] * yf + k[0, 5] * dd
+            + k[0, 6] * r + k[0, 7] * dp + k[0, 8] * n,
             dd,
             dp,
             tv * v + tr * r + tp * p + ty * yr,
             fv * v + fr * r + fdd * dd + fd * d + fp * p + fy * yf,
-            r0 + rd * d + rp * p + ryr * yr + ryf * yf + rdd * dd + rr * r + rdp * dp + rt * n,
-            s0 + sd * d + sp * p + syr * yr + syf * yf + sdd * dd + sr * r + sdp * dp + st * n,
-            p0 + pd * d + pp * p + pyr * yr + pyf * yf + pdd * dd + pr * r + pdp * dp + pt * n,
+            k[1, 0] + k[1, 1] * d + k[1, 2] * p + k[1, 3] * yr + k[1, 4] * yf + k[1, 5] * dd
+            + k[1, 6] * r + k[1, 7] * dp + k[1, 8] * n,
+            k[2, 0] + k[2, 1] * d + k[2, 2] * p + k[2, 3] * yr + k[2, 4] * yf + k[2, 5] * dd
+            + k[2, 6] * r + k[2, 7] * dp + k[2, 8] * n,
+            k[3, 0] + k[3, 1] * d + k[3, 2] * p + k[3, 3] * yr + k[3, 4] * yf + k[3, 5] * dd
+            + k[3, 6] * r + k[3, 7] * dp + k[3, 8] * n,
             u * ch - v * sh,
             u * sh + v * ch,
             r)
@@ -372,16 +441,33 @@ class MotorcycleVehicle(Component):
 
     def advance_quietly(self, tick: int, ticks: int, limits: QuietLimits) -> int:
         """:meth:`step` for up to ``ticks`` ticks in one compiled call (see
-        :class:`~bikesim.sim.master.Master`), while the rider holds the motorcycle upright on
-        the path with the controls of its last step."""
+        :class:`~bikesim.sim.master.Master`) with the controls of its last step, held upright
+        on the path by the rider or leaning."""
         bus = self.bus
         key = (bus[RIDER_THROTTLE], bus[RIDER_FRONT_BRAKE], bus[RIDER_REAR_BRAKE],
                bus[RIDER_CLUTCH], bus[RIDER_GEAR])
-        if key != self._control_key or not bus[RIDER_UPRIGHT_SUPPORT] or self._resting:
-            return 0  # new controls are validated, and leaning is stepped, by step()
+        if key != self._control_key or self._resting:
+            return 0  # new controls are validated by step()
         model = self.longitudinal_model
         controls = self._controls
         before = self.longitudinal
+        if not bus[RIDER_UPRIGHT_SUPPORT]:
+            stepper = self.stepper
+            (advanced, position, speed, front, rear, engine, locked, previous_speed,
+             state) = _quiet_leaning_ticks(
+                model.constants, *model.engine_tables, before.position, before.speed,
+                before.front_wheel_speed, before.rear_wheel_speed, before.engine_speed,
+                before.gear, before.clutch_locked, model.overall_ratio(controls.gear),
+                controls.throttle, controls.front_brake, controls.rear_brake, controls.clutch,
+                controls.gear, self.period_s, stepper.mech, stepper.rear, stepper.front,
+                stepper.large_lean, self.state, bus[RIDER_STEER_TORQUE],
+                self.front_reach - self._rear_to_a, ticks, limits)
+            if advanced:
+                self.longitudinal = LongitudinalState(position, speed, front, rear, engine,
+                                                      controls.gear, locked)
+                self.state = state
+                self._publish((speed - previous_speed) / self.period_s)
+            return advanced
         heading = self.state[HEADING]
         (advanced, position, speed, front, rear, engine, locked, previous_speed, x,
          y) = _quiet_upright_ticks(
@@ -390,7 +476,7 @@ class MotorcycleVehicle(Component):
             before.clutch_locked, model.overall_ratio(controls.gear), controls.throttle,
             controls.front_brake, controls.rear_brake, controls.clutch, controls.gear,
             self.period_s, self.state[X], self.state[Y], heading,
-            self.front_reach - self._rear_to_a, ticks, *limits)
+            self.front_reach - self._rear_to_a, ticks, limits)
         if advanced:
             self.longitudinal = LongitudinalState(position, speed, front, rear, engine,
                                                   controls.gear, locked)

@@ -12,7 +12,8 @@ from bikesim.protocol.load import load_experiment
 from bikesim.session.trial import run_trial
 from bikesim.sim.component import QuietLimits
 from bikesim.sim.master import Master
-from bikesim.vehicles.bicycle import BicycleLongitudinal
+from bikesim.vehicles.bicycle import BicycleLongitudinal, WhippleBicycle
+from bikesim.vehicles.motorcycle_vehicle import MotorcycleVehicle
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -23,27 +24,31 @@ def messages(path: Path) -> list[tuple[str, int, bytes]]:
                 for _schema, channel, message in make_reader(stream).iter_messages()]
 
 
-@pytest.mark.parametrize("experiment", ["demo.yaml", "critical-gap-recovery.yaml"])
+@pytest.mark.parametrize(("experiment", "bicycle"), [
+    ("demo.yaml", BicycleLongitudinal), ("critical-gap-recovery.yaml", BicycleLongitudinal),
+    ("demo-platform.yaml", WhippleBicycle), ("demo-motorcycle.yaml", MotorcycleVehicle)])
 def test_a_trial_in_quiet_runs_writes_the_file_a_trial_stepped_tick_by_tick_writes(
-        experiment: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        experiment: str, bicycle: type[BicycleLongitudinal | MotorcycleVehicle], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
     loaded = load_experiment(ROOT / "experiments" / experiment)
     plan = loaded.trials[0]
     participant = loaded.experiment.participants[0]
     advanced: list[int] = []
     steps: list[int] = []
-    advance_quietly, step = BicycleLongitudinal.advance_quietly, BicycleLongitudinal.step
+    advance_quietly, step = bicycle.advance_quietly, bicycle.step
 
-    def counted_run(self: BicycleLongitudinal, tick: int, ticks: int, limits: QuietLimits) -> int:
+    def counted_run(self: BicycleLongitudinal | MotorcycleVehicle, tick: int, ticks: int,
+                    limits: QuietLimits) -> int:
         done = advance_quietly(self, tick, ticks, limits)
         advanced.append(done)
         return done
 
-    def counted_step(self: BicycleLongitudinal, tick: int) -> None:
+    def counted_step(self: BicycleLongitudinal | MotorcycleVehicle, tick: int) -> None:
         steps.append(tick)
         step(self, tick)
 
-    monkeypatch.setattr(BicycleLongitudinal, "advance_quietly", counted_run)
-    monkeypatch.setattr(BicycleLongitudinal, "step", counted_step)
+    monkeypatch.setattr(bicycle, "advance_quietly", counted_run)
+    monkeypatch.setattr(bicycle, "step", counted_step)
     monkeypatch.setattr(Master, "uses_quiet_runs", False)
     stepped = run_trial(loaded, plan, participant, tmp_path / "stepped.mcap")
     stepped_ticks = len(steps)
@@ -54,6 +59,7 @@ def test_a_trial_in_quiet_runs_writes_the_file_a_trial_stepped_tick_by_tick_writ
     # Every tick the bicycle stepped is stepped or advanced quietly, and most of a
     # crossing's ticks are quiet: only the bicycle and the detector step at them.
     assert len(steps) + sum(advanced) == stepped_ticks
+    print(f"{experiment}: {sum(advanced)} of {stepped_ticks} ticks advanced quietly")
     assert sum(advanced) > stepped_ticks / 2
     assert stepped.summary == quiet.summary
     assert messages(tmp_path / "quiet.mcap") == messages(tmp_path / "stepped.mcap")
