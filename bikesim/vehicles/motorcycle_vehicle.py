@@ -86,87 +86,61 @@ order of :mod:`bikesim.vehicles.motorcycle_lateral` (SI units, SAE signs)."""
 
 
 
+@kernel
 def _upright(x: float, y: float, heading: float) -> FullState:
     """Upright straight running with A at (x, y) [m] and yaw ``heading`` [rad]."""
     return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, x, y, heading)
 
 
 @kernel
-def _quiet_upright_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
-                         table: np.ndarray, position: float, speed: float, front: float,
-                         rear: float, engine_speed: float, state_gear: int, locked: bool,
-                         ratio: float, throttle: float, front_brake: float, rear_brake: float,
-                         clutch: float, gear: int, dt: float, x: float, y: float,
-                         heading: float, ahead: float, ticks: int, limits: QuietLimits
-                         ) -> tuple[int, float, float, float, float, float, bool, float, float,
-                                    float]:
-    """Up to ``ticks`` of :meth:`MotorcycleVehicle.step`'s arithmetic while held upright on
-    the path with the controls held, ending before a tick that
-    :func:`~bikesim.sim.component.ends_quiet_run` leaves to the steps (for the front,
-    ``ahead`` [m] before A) or that leaves the longitudinal state as it was (the step then
-    rests): (ticks advanced, the longitudinal state's position, speed, wheel spins, engine
-    speed and clutch lock, the speed a tick before, and A's x and y [m])."""
-    cos_heading, sin_heading = math.cos(heading), math.sin(heading)
-    front_along = x + ahead * cos_heading
-    previous_speed = speed
-    for advanced in range(ticks):
-        (new_position, new_speed, new_front, new_rear, new_engine,
-         new_locked) = longitudinal_step(c, throttles, speeds_rpm, table, position, speed, front,
-                                         rear, engine_speed, state_gear, locked, ratio, throttle,
-                                         front_brake, rear_brake, clutch, gear, dt)
-        distance = new_position - position
-        new_x = x + distance * cos_heading
-        new_front_along = new_x + ahead * cos_heading
-        if (ends_quiet_run(front_along, new_front_along, new_speed, limits)
-                or (new_position == position and new_speed == speed and new_front == front
-                    and new_rear == rear and new_engine == engine_speed and gear == state_gear
-                    and new_locked == locked)):
-            return advanced, position, speed, front, rear, engine_speed, locked, previous_speed, x, y
-        y = y + distance * sin_heading
-        previous_speed = speed
-        position, speed, front, rear, engine_speed = (new_position, new_speed, new_front,
-                                                      new_rear, new_engine)
-        locked, state_gear, x, front_along = new_locked, gear, new_x, new_front_along
-    return ticks, position, speed, front, rear, engine_speed, locked, previous_speed, x, y
-
-
-@kernel
-def _quiet_leaning_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
-                         table: np.ndarray, position: float, speed: float, front: float,
-                         rear: float, engine_speed: float, state_gear: int, locked: bool,
-                         ratio: float, throttle: float, front_brake: float, rear_brake: float,
-                         clutch: float, gear: int, dt: float, mech: np.ndarray,
-                         rear_row: np.ndarray, front_row: np.ndarray, large_lean: bool,
-                         state: FullState, steer_torque: float, ahead: float, ticks: int,
-                         limits: QuietLimits) -> tuple[int, float, float, float, float, float,
-                                                       bool, float, FullState]:
-    """Up to ``ticks`` of :meth:`MotorcycleVehicle.step`'s arithmetic while it leans, with the
-    controls and steer torque [N·m] held: the longitudinal step, then Sharp's lateral step
+def _quiet_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
+                 table: np.ndarray, position: float, speed: float, front: float, rear: float,
+                 engine_speed: float, state_gear: int, locked: bool, ratio: float,
+                 throttle: float, front_brake: float, rear_brake: float, clutch: float,
+                 gear: int, dt: float, mech: np.ndarray, rear_row: np.ndarray,
+                 front_row: np.ndarray, large_lean: bool, state: FullState, supported: bool,
+                 steer_torque: float, ahead: float, ticks: int, limits: QuietLimits
+                 ) -> tuple[int, float, float, float, float, float, bool, float, FullState]:
+    """Up to ``ticks`` of :meth:`MotorcycleVehicle.step`'s arithmetic with the controls,
+    ``supported`` and the steer torque [N·m] held: the longitudinal step, then either
+    upright straight running along the heading (``supported``) or Sharp's lateral step
     (:func:`sharp_step`) at the step's mean speed. It ends before a tick that
     :func:`~bikesim.sim.component.ends_quiet_run` leaves to the steps (for the front,
-    ``ahead`` [m] before A): (ticks advanced, the longitudinal state's position, speed, wheel
-    spins, engine speed and clutch lock, the speed a tick before, and the full lateral
-    state)."""
+    ``ahead`` [m] before A), or that leaves a supported motorcycle's longitudinal state as
+    it was (the step then rests): (ticks advanced, the longitudinal state's position, speed,
+    wheel spins, engine speed and clutch lock, the speed a tick before, and the full
+    lateral state)."""
     front_along = state[X] + ahead * math.cos(state[HEADING])
     previous_speed = speed
-    for advanced in range(ticks):
+    advanced = 0
+    while advanced < ticks:
         (new_position, new_speed, new_front, new_rear, new_engine,
          new_locked) = longitudinal_step(c, throttles, speeds_rpm, table, position, speed, front,
                                          rear, engine_speed, state_gear, locked, ratio, throttle,
                                          front_brake, rear_brake, clutch, gear, dt)
-        new_state = sharp_step(mech, rear_row, front_row, large_lean, state[0], state[1],
-                               state[2], state[3], state[4], state[5], state[6], state[7],
-                               state[8], state[9], state[10], steer_torque,
-                               0.5 * (speed + new_speed), dt)
+        if supported:
+            if (new_position == position and new_speed == speed and new_front == front
+                    and new_rear == rear and new_engine == engine_speed and gear == state_gear
+                    and new_locked == locked):
+                break
+            distance = new_position - position
+            heading = state[HEADING]
+            new_state = _upright(state[X] + distance * math.cos(heading),
+                                 state[Y] + distance * math.sin(heading), heading)
+        else:
+            new_state = sharp_step(mech, rear_row, front_row, large_lean, state[0], state[1],
+                                   state[2], state[3], state[4], state[5], state[6], state[7],
+                                   state[8], state[9], state[10], steer_torque,
+                                   0.5 * (speed + new_speed), dt)
         new_front_along = new_state[X] + ahead * math.cos(new_state[HEADING])
         if ends_quiet_run(front_along, new_front_along, new_speed, limits):
-            return (advanced, position, speed, front, rear, engine_speed, locked, previous_speed,
-                    state)
+            break
         previous_speed = speed
         position, speed, front, rear, engine_speed = (new_position, new_speed, new_front,
                                                       new_rear, new_engine)
         locked, state_gear, state, front_along = new_locked, gear, new_state, new_front_along
-    return ticks, position, speed, front, rear, engine_speed, locked, previous_speed, state
+        advanced += 1
+    return advanced, position, speed, front, rear, engine_speed, locked, previous_speed, state
 
 
 # Past this roll the motorcycle lies on the ground (as in motorcycle_lateral).
@@ -451,36 +425,20 @@ class MotorcycleVehicle(Component):
         model = self.longitudinal_model
         controls = self._controls
         before = self.longitudinal
-        if not bus[RIDER_UPRIGHT_SUPPORT]:
-            stepper = self.stepper
-            (advanced, position, speed, front, rear, engine, locked, previous_speed,
-             state) = _quiet_leaning_ticks(
-                model.constants, *model.engine_tables, before.position, before.speed,
-                before.front_wheel_speed, before.rear_wheel_speed, before.engine_speed,
-                before.gear, before.clutch_locked, model.overall_ratio(controls.gear),
-                controls.throttle, controls.front_brake, controls.rear_brake, controls.clutch,
-                controls.gear, self.period_s, stepper.mech, stepper.rear, stepper.front,
-                stepper.large_lean, self.state, bus[RIDER_STEER_TORQUE],
-                self.front_reach - self._rear_to_a, ticks, limits)
-            if advanced:
-                self.longitudinal = LongitudinalState(position, speed, front, rear, engine,
-                                                      controls.gear, locked)
-                self.state = state
-                self._publish((speed - previous_speed) / self.period_s)
-            return advanced
-        heading = self.state[HEADING]
-        (advanced, position, speed, front, rear, engine, locked, previous_speed, x,
-         y) = _quiet_upright_ticks(
+        stepper = self.stepper
+        (advanced, position, speed, front, rear, engine, locked, previous_speed,
+         state) = _quiet_ticks(
             model.constants, *model.engine_tables, before.position, before.speed,
             before.front_wheel_speed, before.rear_wheel_speed, before.engine_speed, before.gear,
             before.clutch_locked, model.overall_ratio(controls.gear), controls.throttle,
             controls.front_brake, controls.rear_brake, controls.clutch, controls.gear,
-            self.period_s, self.state[X], self.state[Y], heading,
+            self.period_s, stepper.mech, stepper.rear, stepper.front, stepper.large_lean,
+            self.state, bus[RIDER_UPRIGHT_SUPPORT], bus[RIDER_STEER_TORQUE],
             self.front_reach - self._rear_to_a, ticks, limits)
         if advanced:
             self.longitudinal = LongitudinalState(position, speed, front, rear, engine,
                                                   controls.gear, locked)
-            self.state = _upright(x, y, heading)
+            self.state = state
             self._publish((speed - previous_speed) / self.period_s)
         return advanced
 
