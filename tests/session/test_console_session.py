@@ -14,6 +14,7 @@ from typing import Any
 
 import orjson
 import pytest
+from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 
 from bikesim.protocol.load import load_experiment
 from bikesim.review.trial import open_trial
@@ -34,6 +35,9 @@ WAITING_SCRIPT = """time,pedal_torque,front_brake,rear_brake,handlebar_angle
 6.001,30,0,0,0
 """
 GO_AFTER = 1.5  # s after the console shows the trial running
+# The longest rehearsal watchdog a run accepts: the test is of the console, and on a loaded
+# machine a shorter one can end trial 1 safe before the second trial is reached.
+REHEARSAL_WATCHDOG_MS = "1000"
 NOTE = "P01 said she was ready; helmet checked"
 STATE = "window.bikesimConsole.state()"
 
@@ -48,6 +52,14 @@ def _wait_for_trial_running(page: BrowserPage, trial: int) -> None:
         f" && {STATE}.status !== null && {STATE}.status.trial === {trial}", timeout=120_000)
 
 
+def _how_trial_1_ended(tmp_path: Path) -> str:
+    files = list(tmp_path.glob("runs/*/P01/trial-001.mcap"))
+    if not files:
+        return "no file"
+    summary = open_trial(files[0]).summary
+    return f"{summary.get('outcome')} ({summary.get('reason')})"
+
+
 def test_the_console_starts_notes_and_aborts_a_real_time_session_on_the_virtual_rig(
         tmp_path: Path, open_page: Callable[..., BrowserPage]) -> None:
     experiment = protocol_experiment(tmp_path, {
@@ -56,7 +68,7 @@ def test_the_console_starts_notes_and_aborts_a_real_time_session_on_the_virtual_
     script.write_text(WAITING_SCRIPT)
     with virtual_rig(tmp_path, "--rider", str(script)) as rig, \
             live_run(experiment, tmp_path / "runs", "--realtime", "--rig", rig.address,
-                     "--rehearsal-watchdog-ms", "250", serve="--console") as run:
+                     "--rehearsal-watchdog-ms", REHEARSAL_WATCHDOG_MS, serve="--console") as run:
         page = open_page(run.url, {"width": 1280, "height": 720})
         page.page.wait_for_function(f"{STATE}.role === 'driver'", timeout=60_000)
         _wait_for_trial_running(page, 1)
@@ -64,7 +76,11 @@ def test_the_console_starts_notes_and_aborts_a_real_time_session_on_the_virtual_
         page.page.click('button[data-command="go"]')
         page.page.fill("#note-text", NOTE)
         page.page.keyboard.press("Enter")
-        _wait_for_trial_running(page, 2)
+        try:
+            _wait_for_trial_running(page, 2)
+        except PlaywrightTimeoutError:
+            pytest.fail(f"trial 2 never ran; trial 1 ended: {_how_trial_1_ended(tmp_path)}; "
+                        f"stderr: {''.join(run.stderr)}")
         time.sleep(GO_AFTER)
         page.page.click('button[data-command="abort_trial"]')
         page.page.wait_for_function(f"{STATE}.session.trials[1].state === 'done'",
