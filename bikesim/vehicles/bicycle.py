@@ -86,15 +86,16 @@ def _quiet_ticks(constants: np.ndarray, s: float, speed: float, crank_angle: flo
                  metres_per_crank_radian: float,
                  limits: QuietLimits) -> tuple[int, float, float, float, float]:
     """Up to ``ticks`` of :meth:`BicycleLongitudinal.step`'s arithmetic with its inputs held,
-    ending before a tick that starts at rest with no drive (the step decides whether it
-    rests) or that :func:`~bikesim.sim.component.ends_quiet_run` leaves to the steps:
-    (ticks advanced, s [m], speed [m/s], the speed a tick before [m/s], crank angle [rad])."""
+    ending before a tick that starts at rest with no drive or ends at a standstill (the step
+    decides whether it rests) or that :func:`~bikesim.sim.component.ends_quiet_run` leaves
+    to the steps: (ticks advanced, s [m], speed [m/s], the speed a tick before [m/s], crank
+    angle [rad])."""
     previous_speed = speed
     for advanced in range(ticks):
         if torque <= 0.0 and speed == 0.0:
             return advanced, s, speed, previous_speed, crank_angle
         new_s, new_speed = advance(constants, s, speed, drive, brake, dt, 0.0, rk4)
-        if ends_quiet_run(s, new_s, new_speed, limits):
+        if new_speed == 0.0 or ends_quiet_run(s, new_s, new_speed, limits):
             return advanced, s, speed, previous_speed, crank_angle
         if torque > 0.0:
             crank_angle = (crank_angle + (new_s - s) / metres_per_crank_radian) % TWO_PI
@@ -203,7 +204,7 @@ class BicycleLongitudinal(Component):
             self.period_s, self._rk4, ticks, self._metres_per_crank_radian, limits)
         if advanced:
             self.s, self.speed, self.crank_angle = s, speed, crank_angle
-            # Every tick advanced moved the bicycle (a stop ends the run before it).
+            # Every tick advanced ended moving (a standstill ends the run before it).
             self._rest_is_published = False
             self._publish(drive, (speed - previous_speed) / self.period_s)
         return advanced
@@ -323,7 +324,7 @@ class WhippleBicycle(BicycleLongitudinal):
             bus[self._angle] if by_angle else 0.0, bus[self._rate] if by_angle else 0.0,
             bus[self._accel] if by_angle else 0.0, self._rk4, ticks, limits)
         if advanced:
-            # Every tick advanced moved the bicycle (a stop ends the run before it).
+            # Every tick advanced ended moving (a standstill ends the run before it).
             self._rest_is_published = False
             self._publish_state()
         return advanced
@@ -469,8 +470,9 @@ def _quiet_whipple(c: np.ndarray, longitudinal: np.ndarray, lateral: np.ndarray,
                    lean_torque: float, steer_torque: float, angle: float, rate: float,
                    accel: float, rk4: bool, ticks: int, limits: QuietLimits) -> int:
     """Up to ``ticks`` of :func:`_step_whipple` on ``x`` with its inputs held, ending before
-    a tick that starts at rest with no drive (the step decides whether it rests) or that
-    :func:`~bikesim.sim.component.ends_quiet_run` leaves to the steps: the ticks advanced.
+    a tick that starts at rest with no drive or ends at a standstill (the step decides
+    whether it rests) or that :func:`~bikesim.sim.component.ends_quiet_run` leaves to the
+    steps: the ticks advanced.
     ``x`` holds the state after the last of them."""
     before = np.empty_like(x)
     for advanced in range(ticks):
@@ -479,7 +481,7 @@ def _quiet_whipple(c: np.ndarray, longitudinal: np.ndarray, lateral: np.ndarray,
         before[:] = x
         _step_whipple(c, longitudinal, lateral, x, torque, brake, np.nan, supported, by_angle,
                       lean_torque, steer_torque, angle, rate, accel, rk4)
-        if ends_quiet_run(before[_FRONT_S], x[_FRONT_S], x[_SPEED], limits):
+        if x[_SPEED] == 0.0 or ends_quiet_run(before[_FRONT_S], x[_FRONT_S], x[_SPEED], limits):
             x[:] = before
             return advanced
     return ticks
