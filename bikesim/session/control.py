@@ -13,6 +13,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from types import TracebackType
 from typing import TextIO
 
@@ -27,10 +28,10 @@ class OperatorAbort(BikesimError):
 
 @dataclass(frozen=True)
 class Note:
-    """A note of the operator's: its text and when it was given (``time.monotonic()`` [s])."""
+    """A note of the operator's: its text and when it was given (the wall clock, UTC)."""
 
     text: str
-    monotonic_s: float
+    given_at: datetime
 
 
 class SessionControl:
@@ -111,7 +112,9 @@ class SessionControl:
 
     def note(self, text: str) -> None:
         with self._changed:
-            self._notes.append(Note(text, time.monotonic()))
+            # The wall clock, read as the note is given: one derived later from the
+            # monotonic clock would carry the error of pairing the two clocks.
+            self._notes.append(Note(text, datetime.now(UTC)))
             self._changed.notify_all()
 
     # What the session's loop calls.

@@ -21,7 +21,6 @@ rest scene (``rest`` in docs/scene-protocol.md).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -91,10 +90,8 @@ class Rest:
 
     def write_notes(self) -> None:
         """Write the operator's notes given since the last call."""
-        now_wall, now = datetime.now(UTC), time.monotonic()
         for note in self.control.take_notes():
-            given = now_wall - timedelta(seconds=now - note.monotonic_s)
-            self.session.append("note", text=note.text, given_at=given.isoformat())
+            self.session.append("note", text=note.text, given_at=note.given_at.isoformat())
 
     def skip(self, plan: TrialPlan, met_at: int) -> None:
         """Leave ``plan`` unrun: its block's criterion was met at trial ``met_at``."""
