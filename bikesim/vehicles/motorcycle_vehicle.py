@@ -93,6 +93,22 @@ def _upright(x: float, y: float, heading: float) -> FullState:
 
 
 @kernel
+def _lateral_step(mech: np.ndarray, rear_row: np.ndarray, front_row: np.ndarray,
+                  large_lean: bool, state: FullState, supported: bool, distance: float,
+                  steer_torque: float, speed: float, dt: float) -> FullState:
+    """The full state after a step of ``dt`` [s] in which the motorcycle moved ``distance`` [m]
+    at mean ``speed`` [m/s]: held upright by the rider (``supported``), straight along its
+    heading; else Sharp's lateral step (:func:`sharp_step`) with ``steer_torque`` [N·m]."""
+    if supported:
+        heading = state[HEADING]
+        return _upright(state[X] + distance * math.cos(heading),
+                        state[Y] + distance * math.sin(heading), heading)
+    return sharp_step(mech, rear_row, front_row, large_lean, state[0], state[1], state[2],
+                      state[3], state[4], state[5], state[6], state[7], state[8], state[9],
+                      state[10], steer_torque, speed, dt)
+
+
+@kernel
 def _quiet_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
                  table: np.ndarray, position: float, speed: float, front: float, rear: float,
                  engine_speed: float, state_gear: int, locked: bool, ratio: float,
@@ -118,20 +134,14 @@ def _quiet_ticks(c: np.ndarray, throttles: np.ndarray, speeds_rpm: np.ndarray,
          new_locked) = longitudinal_step(c, throttles, speeds_rpm, table, position, speed, front,
                                          rear, engine_speed, state_gear, locked, ratio, throttle,
                                          front_brake, rear_brake, clutch, gear, dt)
-        if supported:
-            if (new_position == position and new_speed == speed and new_front == front
-                    and new_rear == rear and new_engine == engine_speed and gear == state_gear
-                    and new_locked == locked):
-                break
-            distance = new_position - position
-            heading = state[HEADING]
-            new_state = _upright(state[X] + distance * math.cos(heading),
-                                 state[Y] + distance * math.sin(heading), heading)
-        else:
-            new_state = sharp_step(mech, rear_row, front_row, large_lean, state[0], state[1],
-                                   state[2], state[3], state[4], state[5], state[6], state[7],
-                                   state[8], state[9], state[10], steer_torque,
-                                   0.5 * (speed + new_speed), dt)
+        if supported and (new_position == position and new_speed == speed
+                          and new_front == front and new_rear == rear
+                          and new_engine == engine_speed and gear == state_gear
+                          and new_locked == locked):
+            break
+        new_state = _lateral_step(mech, rear_row, front_row, large_lean, state, supported,
+                                  new_position - position, steer_torque,
+                                  0.5 * (speed + new_speed), dt)
         new_front_along = new_state[X] + ahead * math.cos(new_state[HEADING])
         if ends_quiet_run(front_along, new_front_along, new_speed, limits):
             break
@@ -402,15 +412,11 @@ class MotorcycleVehicle(Component):
         # The models are pure, so a state that a step leaves unchanged stays so while
         # the inputs do (the idle governor settles to one within seconds).
         self._resting = supported and after.speed == 0.0 and after == before
-        if supported:
-            state = self.state
-            distance = after.position - before.position
-            heading = state[HEADING]
-            self.state = _upright(state[X] + distance * math.cos(heading),
-                                  state[Y] + distance * math.sin(heading), heading)
-        else:
-            self.state = self.stepper.step(self.state, bus[RIDER_STEER_TORQUE],
-                                           0.5 * (before.speed + after.speed), self.period_s)
+        stepper = self.stepper
+        self.state = _lateral_step(stepper.mech, stepper.rear, stepper.front, stepper.large_lean,
+                                   self.state, supported, after.position - before.position,
+                                   bus[RIDER_STEER_TORQUE], 0.5 * (before.speed + after.speed),
+                                   self.period_s)
         self._publish((after.speed - before.speed) / self.period_s)
 
     def advance_quietly(self, tick: int, ticks: int, limits: QuietLimits) -> int:
