@@ -435,6 +435,10 @@ class GapControlledTraffic(Component):
         last_designed_pass_ns = max((seconds_to_ns(self.plan[v].passes) for v in waiting), default=0)
         limit_ns = max(end_ns, last_designed_pass_ns) + EPILOGUE_LIMIT_NS
         while waiting and stamp < limit_ns:
+            if not keeps and not self._read:
+                stamp = self._run_unread(stamp, limit_ns)
+                if stamp >= limit_ns:
+                    break
             frame = self._advance(expected_ns=stamp + self.simulation.step_ns, rows=keeps)
             if keeps:
                 self.run_out.append(frame)
@@ -443,8 +447,36 @@ class GapControlledTraffic(Component):
             waiting -= passed_now
             self._forget(passed_now)
 
+    def _run_unread(self, stamp: int, limit_ns: int) -> int:
+        """Step SUMO on from the state at ``stamp`` [ns], in one call, through every step
+        before the next at which a vehicle is inserted or read, or through the first at or
+        past ``limit_ns`` if that comes sooner; the time the state then belongs to.
+
+        Only while no vehicle is read and no frame is kept: each of those steps would read
+        nothing, detect nothing and build no row, so SUMO runs the same steps and nothing
+        bikesim keeps changes but the calls saved. A vehicle that its design has taken past
+        its drop position in the meantime is dropped at the next step, unread either way.
+        """
+        step_ns = self.simulation.step_ns
+        current = stamp // step_ns
+        last = -(-limit_ns // step_ns)  # the run-out's last step, if no vehicle stops it
+        upcoming = [step for step in (*self._reads_from, *self._departures) if step > current]
+        through = min(min(upcoming) - 1, last) if upcoming else last
+        if through <= current:
+            return stamp
+        reached = self.simulation.step_through(through * step_ns)
+        if reached != through * step_ns:
+            raise SumoError(f"SUMO's clock shows its state at {reached} ns after stepping "
+                            f"through {through * step_ns} ns")
+        self.steps_taken += through - current
+        for step in [step for step in self._reads_until if current < step <= through]:
+            del self._reads_until[step]  # none of them is read now
+        return reached
+
     def _forget(self, vehicles: set[str]) -> None:
         """Stop reading and following ``vehicles``."""
+        if not vehicles:
+            return
         for vehicle_id in vehicles:
             self._stop_reading(vehicle_id)
         self._in_network = [v for v in self._in_network if v.vehicle_id not in vehicles]

@@ -216,6 +216,14 @@ class SumoSimulation:
         _simulation_step(0.0)
         return round(float(_simulation_time()) * 1e9) - self.step_ns
 
+    def step_through(self, stamp_ns: int) -> int:
+        """Execute SUMO's steps up to and including the one whose state belongs to
+        ``stamp_ns`` [ns], in one call; returns the time [ns] the state now belongs to, as
+        :meth:`step` does. SUMO runs the same steps as that many calls of :meth:`step`
+        would; only the calls from Python are saved."""
+        _simulation_step((stamp_ns + self.step_ns) / 1e9)
+        return round(float(_simulation_time()) * 1e9) - self.step_ns
+
     def subscribe(self, vehicle_id: str) -> None:
         """Receive a vehicle's lane position every step."""
         libsumo.vehicle.subscribe(vehicle_id, VEHICLE_VARIABLES)
