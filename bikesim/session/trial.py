@@ -247,6 +247,30 @@ NETWORK_ATTACHMENT_LIMIT = 4 * 1024 * 1024
 """bytes; a larger SUMO network is stored once per experiment folder, not in every trial."""
 
 
+def _trial_metadata(loaded: LoadedExperiment, plan: TrialPlan, participant: str,
+                    seed: list[int], network: bytes) -> dict[str, str]:
+    """The trial file's ``trial_start`` metadata: what a colleague needs to re-run the trial."""
+    experiment = loaded.experiment
+    return {
+        "experiment": experiment.name,
+        "protocol_sha256": loaded.sha256,
+        "participant": participant,
+        "participant_index": str(loaded.participant_index(participant)),
+        "participant_group": experiment.participant(participant).group or "",
+        "trial_index": str(plan.index),
+        "seed": orjson.dumps(seed).decode(),
+        "conditions": orjson.dumps(plan.conditions()).decode(),
+        "designs": orjson.dumps([dataclasses.asdict(d) for d in plan.designs]).decode(),
+        **plan.metadata(),
+        "measures": orjson.dumps(loaded.measures).decode(),
+        "scenario": loaded.scenario.name,
+        "network_sha256": hashlib.sha256(network).hexdigest(),
+        "bikesim_version": bikesim.__version__,
+        "sumo_version": sumo_version(),
+        "wall_clock_start": datetime.now(UTC).isoformat(),
+    }
+
+
 def _attach_network(writer: TrialWriter, out_file: Path, network: bytes, sha256: str) -> None:
     """Attach the ``.net.xml`` the trial ran on, or, when large, keep one copy named by
     its hash in ``<experiment folder>/networks/`` (the trial's metadata names the hash)."""
@@ -295,27 +319,11 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
                        phases=PhaseMachine(events, len(scenario.crossings)), rng=rng)
     step_ns = seconds_to_ns(experiment.traffic.step_length)
     vehicles = planned_vehicles(loaded, plan)
-    started = datetime.now(UTC).isoformat()
-    network = scenario.net_file.read_bytes()
-    network_sha256 = hashlib.sha256(network).hexdigest()
-    trial_metadata = {
-        "experiment": experiment.name,
-        "protocol_sha256": loaded.sha256,
-        "participant": participant,
-        "participant_index": str(participant_index),
-        "participant_group": experiment.participant(participant).group or "",
-        "trial_index": str(plan.index),
-        "seed": orjson.dumps(seed).decode(),
-        "conditions": orjson.dumps(plan.conditions()).decode(),
-        "designs": orjson.dumps([dataclasses.asdict(d) for d in plan.designs]).decode(),
-        **plan.metadata(),
-        "measures": orjson.dumps(loaded.measures).decode(),
-        "scenario": scenario.name,
-        "network_sha256": network_sha256,
-        "bikesim_version": bikesim.__version__,
-        "sumo_version": sumo_version(),
-        "wall_clock_start": started,
-    }
+    # What a trial file records of the trial: a trial with no file (a batch's) has no use
+    # for it, and the resolved experiment's hash costs a YAML dump for each participant.
+    network = None if out_file is None else scenario.net_file.read_bytes()
+    trial_metadata = ({} if network is None
+                      else _trial_metadata(loaded, plan, participant, seed, network))
     with contextlib.ExitStack() as stack:
         writer = None if out_file is None else stack.enter_context(TrialWriter(out_file, live=live))
         if writer is not None and out_file is not None:
@@ -324,7 +332,8 @@ def run_trial(loaded: LoadedExperiment, plan: TrialPlan, participant: str, out_f
             writer.add_metadata("trial_start", trial_metadata)
             writer.add_attachment("experiment.resolved.yaml", "application/yaml",
                                   loaded.resolved_yaml.encode(), 0)
-            _attach_network(writer, out_file, network, network_sha256)
+            assert network is not None
+            _attach_network(writer, out_file, network, trial_metadata["network_sha256"])
             writer.checkpoint()
         traffic_settings = experiment.traffic
         ridden = _rider_and_vehicle(loaded) if controls is None else _controlled(loaded, controls)
