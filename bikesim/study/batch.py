@@ -378,4 +378,25 @@ def connect(address: str) -> Any:  # a distributed.Client
         client.close()
         raise BikesimError(f"Dask workers {', '.join(crowded)} run more than one thread; libsumo "
                            "allows one simulation per process: start them with --nthreads 1")
+    client.register_plugin(_without_stack_sampling(), name="bikesim-without-stack-sampling")
     return client
+
+
+def _without_stack_sampling() -> Any:  # a distributed.WorkerPlugin
+    """A plugin that stops a worker's statistical profiler, on every worker of the cluster and
+    any that joins later.
+
+    The profiler (the dashboard's Profile page) takes the GIL every 10 ms to walk the stack
+    of the thread running a task: a trial's deep Python stack beside it made a one-worker
+    batch of the critical-gap recovery study about 12 % slower than with it off. A batch's
+    workers run nothing else, so nobody loses a profile they wanted."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class WithoutStackSampling(WorkerPlugin):
+        def setup(self, worker: Any) -> None:
+            for name in ("profile", "profile-cycle"):
+                callback = worker.periodic_callbacks.get(name)
+                if callback is not None:
+                    callback.stop()
+
+    return WithoutStackSampling()

@@ -108,6 +108,14 @@ def test_one_worker_two_workers_and_dask_give_identical_results(
         dask = tmp_path / "dask"
         run_batch(BatchSpec(DEMO, PARTICIPANTS, "none", dask), scheduler=address)
         assert_same_results(dask, one_worker_folder)
+        from distributed import Client
+
+        # The batch stopped each worker's stack sampling, which slows the trial beside it.
+        with Client(address, timeout="60s") as client:
+            sampling = client.run(
+                lambda dask_worker: dask_worker.periodic_callbacks["profile"].is_running())
+        assert len(sampling) == 2
+        assert not any(sampling.values())
 
 
 def test_a_batch_killed_with_sigkill_resumes_with_every_participant_once(
