@@ -60,6 +60,9 @@ def _batch(file: Path, participants: int, workers: int, scheduler: str | None, o
     stdout.print(f"ran {plural(report.run, 'participant')} ({plural(report.trials, 'trial')}: "
                  f"{outcomes or 'none'}), "
                  f"skipped {report.skipped} finished earlier, in {report.wall_time:.1f} s")
+    if report.unrun:
+        stdout.print(f"{plural(report.unrun, 'practice trial')} not run: their blocks' "
+                     "criteria were met")
     if report.trials:
         stdout.print(f"{report.trials / report.wall_time:.2f} trials/s; real-time factor "
                      f"{report.simulated_time / report.wall_time:.1f} (simulated s per wall s)")

@@ -17,6 +17,7 @@ give the same plan on any machine.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -350,3 +351,33 @@ def _ordered(block: _Block, experiment: Experiment, participant: int) -> list[in
         raise block.site.error(f"{exc} (for participant {experiment.participants[participant]})",
                                ("order", "constraints"), has_value=False) from None
 
+
+
+def practice_left(protocol: ProtocolSettings | None, plans: Sequence[TrialPlan],
+                  outcomes: Mapping[int, str]) -> dict[int, int]:
+    """The trials that adaptive practice blocks' met criteria leave unrun, each with the
+    trial that met its block's criterion, from ``outcomes``: each finished trial's outcome
+    by trial number.
+
+    A block's trials are walked in the plan's order: ``cleared`` adds one to the run of
+    cleared trials, any other outcome (timeout, collision, a batch trial's error) starts it
+    again at 0; a trial without an outcome yet, or aborted (it will run again), stops the
+    walk. Once the run reaches ``until.cleared_in_a_row``, the block's later trials are
+    left."""
+    if protocol is None:
+        return {}
+    left: dict[int, int] = {}
+    for block in protocol.blocks:
+        if block.until is None:
+            continue
+        trials = [plan.index for plan in plans if plan.block == block.name]
+        run = 0
+        for number, index in enumerate(trials):
+            outcome = outcomes.get(index)
+            if outcome is None or outcome == "aborted":
+                break
+            run = run + 1 if outcome == "cleared" else 0
+            if run >= block.until.cleared_in_a_row:
+                left.update((later, index) for later in trials[number + 1:])
+                break
+    return left

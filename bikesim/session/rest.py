@@ -26,6 +26,7 @@ from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from bikesim.protocol.schedule import practice_left
 from bikesim.record.session import SessionLog, read_session_log
 
 if TYPE_CHECKING:
@@ -44,34 +45,16 @@ FINAL_SPIN_S = 0.002
 def practice_skips(protocol: ProtocolSettings | None, plans: Sequence[TrialPlan],
                    log_path: Path) -> dict[int, int]:
     """The trials that adaptive practice blocks' met criteria leave unrun, each with the
-    trial that met its block's criterion; decided from ``log_path``'s ``trial_end``
-    records alone (the last of each trial), so a resumed session decides the same.
-
-    A block's trials are walked in the plan's order: ``cleared`` adds one to the run of
-    cleared trials, any other finished outcome (timeout, collision) starts it again at 0;
-    a trial not yet finished, or aborted (it will run again), stops the walk. Once the run
-    reaches ``until.cleared_in_a_row``, the block's later trials are left."""
+    trial that met its block's criterion (:func:`~bikesim.protocol.schedule.practice_left`);
+    decided from ``log_path``'s ``trial_end`` records alone (the last of each trial), so a
+    resumed session decides the same."""
     if protocol is None or not any(block.until is not None for block in protocol.blocks):
         return {}
     outcomes: dict[int, str] = {}
     for record in read_session_log(log_path).records:
         if record["event"] == "trial_end" and isinstance(record.get("trial"), int):
             outcomes[record["trial"]] = str(record.get("outcome"))
-    skips: dict[int, int] = {}
-    for block in protocol.blocks:
-        if block.until is None:
-            continue
-        trials = [plan.index for plan in plans if plan.block == block.name]
-        run = 0
-        for number, index in enumerate(trials):
-            outcome = outcomes.get(index)
-            if outcome is None or outcome == "aborted":
-                break
-            run = run + 1 if outcome == "cleared" else 0
-            if run >= block.until.cleared_in_a_row:
-                skips.update((later, index) for later in trials[number + 1:])
-                break
-    return skips
+    return practice_left(protocol, plans, outcomes)
 
 
 class Rest:

@@ -43,6 +43,7 @@ import bikesim
 from bikesim.errors import BikesimError, InputError
 from bikesim.foundation.outputs import check_output_folder
 from bikesim.protocol.load import LoadedExperiment, load_experiment
+from bikesim.protocol.schedule import practice_left
 from bikesim.record.mcap import partial_path
 from bikesim.record.resume import trial_name
 from bikesim.record.session import fsync_folder
@@ -86,6 +87,8 @@ class ParticipantRows:
     plan_sha256: str
     wall_time: float
     simulated_time: float
+    unrun: int = 0
+    """Planned trials left unrun: an adaptive practice block's after its criterion was met."""
 
 
 _loaded: dict[tuple[Path, int], LoadedExperiment] = {}
@@ -101,8 +104,10 @@ def _load(spec: BatchSpec) -> LoadedExperiment:
 
 
 def run_participant(spec: BatchSpec, index: int) -> ParticipantRows:
-    """Run every trial of participant ``index`` (from 0); a trial that fails is a row with
-    outcome ``error`` and its reason, and the participant goes on with the next trial."""
+    """Run every trial of participant ``index`` (from 0) but those an adaptive practice
+    block's met criterion leaves, as a session does (:func:`practice_left`); a trial that
+    fails is a row with outcome ``error`` and its reason, and the participant goes on with
+    the next trial."""
     from bikesim.session.trial import run_trial
 
     loaded = _load(spec)
@@ -115,8 +120,13 @@ def run_participant(spec: BatchSpec, index: int) -> ParticipantRows:
     rows = []
     started = time.perf_counter()
     simulated = 0.0
+    plans = loaded.trials_for(pid)
+    outcomes: dict[int, str] = {}
+    left: dict[int, int] = {}
     with tempfile.TemporaryDirectory(prefix="bikesim-batch-") as scratch:
-        for plan in loaded.trials_for(pid):
+        for plan in plans:
+            if plan.index in left:
+                continue  # an adaptive practice block whose criterion was met ends here
             name = trial_name(plan.index)
             # none: no file at all (and no recording, the cheapest trial); failures: a
             # scratch file, kept only when the trial fails.
@@ -144,8 +154,10 @@ def run_participant(spec: BatchSpec, index: int) -> ParticipantRows:
             simulated += float(summary.get("duration") or 0.0)
             row["file"] = None if path is None else _keep(spec, path, kept / name, str(row["outcome"]))
             rows.append(row)
+            outcomes[plan.index] = str(row["outcome"])
+            left = practice_left(loaded.protocol, plans, outcomes)
     return ParticipantRows(index, pid, rows, loaded.plan_sha256(pid),
-                           time.perf_counter() - started, simulated)
+                           time.perf_counter() - started, simulated, len(plans) - len(rows))
 
 
 def _describe(error: BaseException) -> str:
@@ -185,10 +197,13 @@ class BatchReport:
     wall_time: float
     trial_wall_time: float
     simulated_time: float
+    unrun: int = 0
+    """Planned practice trials left unrun, their blocks' criteria met."""
 
 
 ProgressCallback = Callable[[int], None]
-"""Called with the number of trials that just finished."""
+"""Called with the number of planned trials just done with: run, or left unrun by a met
+practice criterion."""
 
 
 def _participant_file(out: Path, participant: str) -> Path:
@@ -283,7 +298,7 @@ def _run_planned(spec: BatchSpec, loaded: LoadedExperiment, plan: BatchPlan, wor
         "seed": loaded.experiment.seed, "participants": spec.participants,
         "bikesim_version": bikesim.__version__}, option=orjson.OPT_INDENT_2))
     outcomes: dict[str, int] = {}
-    trials = 0
+    trials = unrun = 0
     trial_wall = simulated = 0.0
     results = _run_local(spec, to_run, workers) if plan.client is None else \
         _run_distributed(spec, to_run, plan.client)
@@ -294,10 +309,11 @@ def _run_planned(spec: BatchSpec, loaded: LoadedExperiment, plan: BatchPlan, wor
         for row in finished.rows:
             outcomes[str(row["outcome"])] = outcomes.get(str(row["outcome"]), 0) + 1
         trials += len(finished.rows)
+        unrun += finished.unrun
         trial_wall += finished.wall_time
         simulated += finished.simulated_time
         if progress is not None:
-            progress(len(finished.rows))
+            progress(len(finished.rows) + finished.unrun)
     frames = [pd.read_parquet(_participant_file(spec.out, pid))
               for pid in participant_ids(spec.participants)]
     combined = pd.concat(frames, ignore_index=True)
@@ -305,7 +321,7 @@ def _run_planned(spec: BatchSpec, loaded: LoadedExperiment, plan: BatchPlan, wor
     _write_atomically(combined, results_path, {"experiment": loaded.experiment.name,
                                                "participants": str(spec.participants)})
     return BatchReport(spec.out, results_path, len(to_run), len(done), trials, outcomes,
-                       time.perf_counter() - started, trial_wall, simulated)
+                       time.perf_counter() - started, trial_wall, simulated, unrun)
 
 
 def _run_local(spec: BatchSpec, indices: Sequence[int], workers: int) -> Iterator[ParticipantRows]:

@@ -7,6 +7,7 @@ or a small slice of the critical-gap recovery study; nothing is mocked.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import re
@@ -22,6 +23,7 @@ from typing import Any
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
 from bikesim.protocol.load import load_experiment
 from bikesim.review.trial import open_trial
@@ -116,6 +118,33 @@ def test_one_worker_two_workers_and_dask_give_identical_results(
                 lambda dask_worker: dask_worker.periodic_callbacks["profile"].is_running())
         assert len(sampling) == 2
         assert not any(sampling.values())
+
+
+def test_a_batch_ends_an_adaptive_practice_block_once_its_criterion_is_met(tmp_path: Path) -> None:
+    """As in a session, a practice block with ``until`` runs until the rider has cleared
+    ``cleared_in_a_row`` of its trials in a row; its later trials are not run."""
+    experiment = yaml.safe_load(DEMO.read_text(encoding="utf-8"))
+    experiment["traffic"]["scenario"] = str(ROOT / experiment["traffic"]["scenario"])
+    experiment["protocol"] = {"stream": experiment.pop("trials")[0], "blocks": [
+        {"name": "warm", "kind": "practice", "until": {"cleared_in_a_row": 2, "max_trials": 5}},
+        {"name": "main", "repetitions": 2}]}
+    path = tmp_path / "adaptive.yaml"
+    path.write_text(json.dumps(experiment), encoding="utf-8")  # JSON is YAML
+    done = run_cli("batch", path, "--participants", PARTICIPANTS, "--out", tmp_path / "out",
+                   cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    frame = results(tmp_path / "out")
+    unrun = 0
+    for participant, rows in frame.groupby("participant"):
+        practice = rows[rows["block"] == "warm"].sort_values("block_trial")
+        outcomes = list(practice["outcome"])
+        met = next((end for end in range(2, 6) if outcomes[end - 2:end] == ["cleared"] * 2), None)
+        assert len(outcomes) == (5 if met is None else met), (participant, outcomes)
+        assert list(practice["block_trial"]) == list(range(1, len(outcomes) + 1))
+        assert (rows["block"] == "main").sum() == 2
+        unrun += 5 - len(outcomes)
+    assert unrun > 0, "no rider met the criterion early: the test shows nothing"
+    assert f"{unrun} practice trials not run" in done.stdout
 
 
 def test_a_batch_killed_with_sigkill_resumes_with_every_participant_once(
