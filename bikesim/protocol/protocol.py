@@ -298,7 +298,8 @@ StartRuleName = Literal["stopped_at_kerb", "operator_go"]
 
 
 class StartSettings(StrictModel):
-    """How a trial's traffic starts, in real time (``bikesim run --realtime``).
+    """How a trial's traffic starts, in real time for a participant on a rig (``bikesim run
+    --realtime --rig``).
 
     rule ``stopped_at_kerb``: once the rider has been at rest (the bicycle's speed below
     ``speed_below`` [m/s]) for ``settle`` [s] without a break; ``operator_go``: when the
@@ -306,9 +307,9 @@ class StartSettings(StrictModel):
     other source of :class:`bikesim.session.control.SessionControl`). Until then the rider,
     the bicycle and the rig run and are recorded, the traffic waits, and the trial's
     designed times count from the moment traffic starts: every vehicle's designed arrival
-    is that moment plus the plan's, so the gaps stay exact. Simulated runs meet either rule
-    at once. go_port: a UDP port on every address of the machine where any datagram is a
-    Go (None: no UDP trigger)."""
+    is that moment plus the plan's, so the gaps stay exact. Simulated runs, and the
+    synthetic rider in real time, meet either rule at once. go_port: a UDP port on every
+    address of the machine where any datagram is a Go (None: no UDP trigger)."""
 
     rule: StartRuleName = "stopped_at_kerb"
     settle: float = Field(1.0, ge=0.0, le=60.0, description="s")

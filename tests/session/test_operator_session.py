@@ -42,6 +42,27 @@ def test_a_note_and_an_end_before_the_first_trial(tmp_path: Path) -> None:
     assert [r["outcome"] for r in _events(folder) if r["event"] == "trial_end"] == ["cleared"] * 2
 
 
+class _Notices(TerminalReport):
+    def __init__(self) -> None:
+        super().__init__()
+        self.lines: list[str] = []
+
+    def notice(self, line: str) -> None:
+        self.lines.append(line)
+
+
+def test_operator_go_without_a_rig_says_the_synthetic_riders_traffic_starts_at_once(
+        tmp_path: Path) -> None:
+    experiment = protocol_experiment(tmp_path, {**PROTOCOL, "start": "operator_go"})
+    control = SessionControl()
+    control.end_session()  # the notices come before the first trial
+    report = _Notices()
+    run_session(SessionRequest(experiment, out=tmp_path / "runs", realtime=True), report, control)
+    assert ("operator_go: the synthetic rider's traffic starts at once; the rule waits for a "
+            "participant on --rig") in report.lines
+    assert not any("operator's Go" in line for line in report.lines)
+
+
 def test_a_pause_holds_the_next_trial_until_resumed(tmp_path: Path) -> None:
     experiment = protocol_experiment(tmp_path, PROTOCOL)
     control = SessionControl()
