@@ -30,7 +30,8 @@ from bikesim.rig.settings import RigSettings
 
 class TrafficSettings(StrictModel):
     """scenario: a folder under ``traffic/`` (found from the experiment file's folder
-    upwards); step_length: SUMO's step [s], an integer multiple of the base step.
+    upwards); step_length: SUMO's step [s], a whole number of milliseconds and an integer
+    multiple of the base step.
 
     ego: whether the rider's bicycle is a vehicle in SUMO while it is on the road:
     ``off``; ``non_yielding`` (SUMO sees it, the designed vehicles ignore it, so every
@@ -55,8 +56,11 @@ class LateralSettings(StrictModel):
     """Lean and steer from the Whipple model (Meijaard et al. 2007).
 
     preset: a parameter set of :mod:`bikesim.vehicles.whipple`; overrides: any of its
-    25 parameters by the paper's symbol (SI units); steer_input: ``torque`` (a synthetic
-    rider steers by torque) or ``angle`` (a rig measures the handlebar angle).
+    25 parameters by the paper's symbol (SI units); steer_input: ``torque`` (the synthetic
+    rider steers by torque: the only way without a handlebar unit) or ``angle`` (the bar's
+    angle, which the rig's handlebar unit measures, steers the model: the only way with one,
+    ``rig.handlebar``); left out, it follows the rig. A participant on ``bikesim run --rig``
+    has their hands on a real bar and always steers by its angle.
     """
 
     preset: WhipplePresetName = "Meijaard2007Scaled24in"
@@ -178,10 +182,11 @@ class RiderSettings(GapChoiceSettings):
     pedal_torque [N·m]; max_cadence_rpm [rev/min];
     torque_ripple [-]: how much the torque varies over the pedal stroke, ``T·(1 − a·cos 2θ)``
     with θ the crank angle from top dead centre (0: constant);
-    balance_noise: standard deviation of the rider's lean torque on a leaning bicycle [N·m];
+    balance_noise: standard deviation of the rider's lean torque [N·m], only on a leaning
+    bicycle (``bicycle.lateral``);
     period: how often the rider perceives and adjusts its pedalling [s], an integer
-    multiple of the timestep (100 Hz by default: human control is far slower, and
-    the push-off itself is scheduled exactly at the go time).
+    multiple of the timestep and at most SUMO's step (100 Hz by default: human control is
+    far slower, and the push-off itself is scheduled exactly at the go time).
     """
 
     model: Literal["critical_gap"] = "critical_gap"
@@ -213,7 +218,7 @@ class MotorcycleRiderSettings(GapChoiceSettings):
     lowest design speed (4 m/s). steer_noise: standard deviation of a steer torque [N·m]
     added each period while it balances, drawn from the trial's generator (a real rider's
     unsteadiness). period: how often it perceives and works the controls [s], an integer
-    multiple of the timestep.
+    multiple of the timestep and at most SUMO's step.
     """
 
     model: Literal["motorcycle_critical_gap"]
@@ -284,8 +289,9 @@ class BackgroundSettings(StrictModel):
     number], spawn_key=(0, lane index))`` (trial number from 1, lane index in crossing
     order), i.e. the lane's child of the first child of the trial's seed sequence, so
     the same participant and trial always get the same gaps, and no other random draw
-    of the trial changes. Each gap uses one uniform variate (inverse transform) and is
-    rounded up to the millisecond, so the plan is the same on any machine.
+    of the trial changes. Each gap uses one uniform variate (inverse transform), and a
+    shifted exponential's is rounded up to the millisecond (a choice is one of ``values`` as
+    given), so the plan is the same on any machine.
     """
 
     distribution: Literal["shifted_exponential", "choice"]

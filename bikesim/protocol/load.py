@@ -522,6 +522,11 @@ def _check_vehicle(document: YamlDocument, experiment: Experiment) -> None:
         raise document.error(f"the rider model {rider} pedals a bicycle; a motorcycle needs "
                              f"rider.model {MOTORCYCLE_RIDER} (with cruise_speed), a bicycle a "
                              "bicycle section", where, has_value=False)
+    if (isinstance(experiment.rider, RiderSettings) and experiment.rider.balance_noise > 0.0
+            and (bicycle is None or bicycle.lateral is None)):
+        raise document.error("the rider's lean torque needs a leaning bicycle (bicycle.lateral), "
+                             "and this one does not lean; leave it out or add bicycle.lateral",
+                             ("rider", "balance_noise"), value=experiment.rider.balance_noise)
 
 
 def _motorcycle(document: YamlDocument, settings: MotorcycleSettings) -> MotorcycleSetup:
@@ -595,10 +600,10 @@ def _lateral_params(document: YamlDocument, experiment: Experiment) -> WhipplePa
     settings = None if experiment.bicycle is None else experiment.bicycle.lateral
     if settings is None:
         return None
-    if settings.steer_input == "angle":
-        # Only a rig's handlebar measures a steer angle; the synthetic rider steers by torque.
-        raise document.error("steering by angle needs a rig that measures the handlebar, and "
-                             "experiments have no rig yet; use torque",
+    if settings.steer_input == "angle" and (experiment.rig is None or experiment.rig.handlebar is None):
+        # Only a rig's handlebar unit measures a steer angle; the synthetic rider steers by torque.
+        raise document.error("steering by angle needs a handlebar unit that measures the bar "
+                             "(rig.handlebar); without one the synthetic rider steers by torque",
                              ("bicycle", "lateral", "steer_input"), value="angle")
     try:
         return WHIPPLE_PRESETS[settings.preset].with_overrides(**settings.overrides)

@@ -352,7 +352,6 @@ def _ordered(block: _Block, experiment: Experiment, participant: int) -> list[in
                                ("order", "constraints"), has_value=False) from None
 
 
-
 def practice_left(protocol: ProtocolSettings | None, plans: Sequence[TrialPlan],
                   outcomes: Mapping[int, str]) -> dict[int, int]:
     """The trials that adaptive practice blocks' met criteria leave unrun, each with the

@@ -134,6 +134,10 @@ BAD_EDITS = {
         TRIAL0_NEAR,
         "      near: {lag: 2.0, gaps: [1.5, 2.5, 0.2, 2.0], speed: 20, gap_definition: front_to_front}",
         "gaps: [1.5, 2.5, 0.2", "trials[0].lanes.near.gaps[2]", "0.2", "vehicles would overlap", "0.2"),
+    "balance-noise-without-leaning": BadEdit(
+        "  max_cadence_rpm: 80\n", "  max_cadence_rpm: 80\n  balance_noise: 1.0\n",
+        "balance_noise: 1.0", "rider.balance_noise", "1.0",
+        "the rider's lean torque needs a leaning bicycle (bicycle.lateral)", "1.0"),
     "unknown-lane": BadEdit(
         "      far: {lag: 4.0,", "      middle: {lag: 4.0,", "middle: {lag: 4.0",
         "trials[0].lanes.middle", "'middle'", "no such lane in scenario two-lane-street", "middle"),

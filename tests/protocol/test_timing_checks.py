@@ -39,6 +39,6 @@ def test_a_critical_gap_longer_than_the_road_shows_traffic_is_refused(tmp_path: 
 
 def test_steering_by_angle_without_a_rig_is_refused_at_load(tmp_path: Path) -> None:
     path = demo_with(tmp_path, "  gear_ratio: 2.0", "  gear_ratio: 2.0\n  lateral: {steer_input: angle}")
-    with pytest.raises(InputError, match="needs a rig") as caught:
+    with pytest.raises(InputError, match="needs a handlebar unit") as caught:
         load_experiment(path)
     assert caught.value.field == "bicycle.lateral.steer_input"

@@ -181,6 +181,18 @@ def test_a_handlebar_with_steering_by_torque_is_refused(tmp_path: Path) -> None:
                           "a handlebar unit steers the bicycle by the angle it measures")
 
 
+def test_a_handlebar_with_steering_by_angle_is_accepted(tmp_path: Path) -> None:
+    text = LEANING.read_text(encoding="utf-8").replace(
+        "scenario: traffic/two-lane-street", f"scenario: {ROOT / 'traffic' / 'two-lane-street'}")
+    text = replace_once(text, "steer_input: torque", "steer_input: angle")
+    text = replace_once(text, "\nrider:", "\nrig:\n  handlebar: {unit: dc_motor}\nrider:")
+    path = tmp_path / "angle.yaml"
+    path.write_text(text, encoding="utf-8")
+    loaded = load_experiment(path)
+    assert loaded.experiment.bicycle is not None and loaded.experiment.bicycle.lateral is not None
+    assert loaded.experiment.bicycle.lateral.steer_input == "angle"
+
+
 def test_review_prints_the_rigs_fidelity(hank_trial: tuple[LoadedExperiment, Path, Any]) -> None:
     _loaded, path, summary = hank_trial
     done = run_cli("review", path)
