@@ -509,7 +509,8 @@ def _motorcycle_for(document: YamlDocument, experiment: Experiment, index: int, 
 
 
 def _check_vehicle(document: YamlDocument, experiment: Experiment) -> None:
-    """Exactly one vehicle section, and the one the rider rides."""
+    """Exactly one vehicle section, the one the rider rides, and one that does what the
+    rider's settings ask of it."""
     bicycle, motorcycle, rider = experiment.bicycle, experiment.motorcycle, experiment.rider.model
     if bicycle is not None and motorcycle is not None:
         raise document.error("give either a bicycle or a motorcycle section, not both",
@@ -600,11 +601,17 @@ def _lateral_params(document: YamlDocument, experiment: Experiment) -> WhipplePa
     settings = None if experiment.bicycle is None else experiment.bicycle.lateral
     if settings is None:
         return None
-    if settings.steer_input == "angle" and (experiment.rig is None or experiment.rig.handlebar is None):
-        # Only a rig's handlebar unit measures a steer angle; the synthetic rider steers by torque.
+    # Only a rig's handlebar unit measures a steer angle; the synthetic rider steers by
+    # torque. Left out, steer_input follows the rig.
+    handlebar = experiment.rig is not None and experiment.rig.handlebar is not None
+    if settings.steer_input == "angle" and not handlebar:
         raise document.error("steering by angle needs a handlebar unit that measures the bar "
                              "(rig.handlebar); without one the synthetic rider steers by torque",
                              ("bicycle", "lateral", "steer_input"), value="angle")
+    if handlebar and "steer_input" in settings.model_fields_set and settings.steer_input == "torque":
+        raise document.error("a handlebar unit steers the bicycle by the angle it measures; set it "
+                             "to angle or leave it out", ("bicycle", "lateral", "steer_input"),
+                             value="torque")
     try:
         return WHIPPLE_PRESETS[settings.preset].with_overrides(**settings.overrides)
     except InputError as exc:
@@ -626,13 +633,6 @@ def _check_rig(document: YamlDocument, experiment: Experiment, bicycle: Longitud
     if bicycle is None:
         raise document.error("the rig's pedal and handlebar units are a bicycle's; this experiment "
                              "rides a motorcycle", ("rig",), has_value=False)
-    lateral_settings = experiment.bicycle.lateral if experiment.bicycle is not None else None
-    if (rig.handlebar is not None and lateral_settings is not None
-            and "steer_input" in lateral_settings.model_fields_set
-            and lateral_settings.steer_input == "torque"):
-        raise document.error("a handlebar unit steers the bicycle by the angle it measures; set it "
-                             "to angle or leave it out", ("bicycle", "lateral", "steer_input"),
-                             value="torque")
     pedal, handlebar = rig.pedal, rig.handlebar
     try:
         part = "pedal"

@@ -217,13 +217,15 @@ def run_session(request: SessionRequest, report: SessionReport,
             links.enter_context(UdpGoTrigger(start.go_port, control.go))
             report.notice(f"a UDP datagram to port {start.go_port} gives Go")
         if start is not None and start.rule == "operator_go" and request.realtime:
-            # The rule holds a participant's traffic (see run_trial's ``held``); the synthetic
-            # rider judges the lag from the trial's first step, so its traffic cannot wait.
-            report.notice(
-                "operator_go: the synthetic rider's traffic starts at once; the rule waits "
-                "for a participant on --rig" if request.rig is None else
-                "each trial's traffic starts at the operator's Go: Enter on this terminal"
-                + ("" if start.go_port is None else f", or a UDP datagram to port {start.go_port}"))
+            if request.rig is None:
+                # The rule holds a participant's traffic (see run_trial's ``held``); the
+                # synthetic rider judges the lag from its first step, so its traffic cannot wait.
+                report.notice("operator_go: the synthetic rider's traffic starts at once; the "
+                              "rule waits for a participant on --rig")
+            else:
+                report.notice("each trial's traffic starts at the operator's Go: Enter on this "
+                              "terminal" + ("" if start.go_port is None else
+                                            f", or a UDP datagram to port {start.go_port}"))
         live = None if request.live is None else _live_address(request.live)
         if live is not None:
             report.notice(f"live channels for Foxglove at ws://{live[0]}:{live[1]} while a trial runs")
