@@ -116,8 +116,12 @@ def test_one_worker_two_workers_and_dask_give_identical_results(
         with Client(address, timeout="60s") as client:
             sampling = client.run(
                 lambda dask_worker: dask_worker.periodic_callbacks["profile"].is_running())
+            # A worker imports what a trial needs and not pandas, which only the driver
+            # uses: every worker pays its imports before its first participant.
+            with_pandas = client.run(lambda: "pandas" in sys.modules)
         assert len(sampling) == 2
         assert not any(sampling.values())
+        assert not any(with_pandas.values())
 
 
 def test_a_batch_ends_an_adaptive_practice_block_once_its_criterion_is_met(tmp_path: Path) -> None:
