@@ -22,16 +22,19 @@ import statistics
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bikesim.study.batch import BatchSpec, run_batch  # noqa: E402
-from tests.study.test_batch import dask_cluster  # noqa: E402
+if TYPE_CHECKING:
+    from bikesim.study.batch import BatchSpec
 
 
 def timed(spec: BatchSpec, *, workers: int = 1, scheduler: str | None = None) -> tuple[float, int, float]:
     """(wall seconds, trials, simulated seconds) of one whole batch."""
+    from bikesim.study.batch import run_batch
+
     report = run_batch(spec, workers=workers, scheduler=scheduler)
     return report.wall_time, report.trials, report.simulated_time
 
@@ -43,6 +46,13 @@ def main() -> None:
     parser.add_argument("--experiment", type=Path,
                         default=ROOT / "experiments" / "critical-gap-recovery.yaml")
     args = parser.parse_args()
+    # Imported here, not at the top: every local worker process imports this script as its
+    # main module, as a user's workers import the `bikesim` command's (which imports no
+    # study module at the top), and the test module and the batch driver would cost each
+    # of them about 1.8 s of imports (pytest, pandas, pyarrow) that no user's worker pays.
+    from bikesim.study.batch import BatchSpec
+    from tests.study.test_batch import dask_cluster
+
     experiment = args.experiment.resolve()
     walls: dict[str, list[float]] = {"local_1": [], "local_2": [], "dask_1": [], "dask_2": []}
     trials = 0
