@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 if TYPE_CHECKING:
-    from bikesim.study.batch import BatchSpec
+    from bikesim.study.participant import BatchSpec
 
 
 def timed(spec: BatchSpec, *, workers: int = 1, scheduler: str | None = None) -> tuple[float, int, float]:
@@ -50,7 +50,7 @@ def main() -> None:
     # main module, as a user's workers import the `bikesim` command's (which imports no
     # study module at the top), and the test module and the batch driver would cost each
     # of them about 1.8 s of imports (pytest, pandas, pyarrow) that no user's worker pays.
-    from bikesim.study.batch import BatchSpec
+    from bikesim.study.participant import BatchSpec
     from tests.study.test_batch import dask_cluster
 
     experiment = args.experiment.resolve()

@@ -36,7 +36,8 @@ def batch(
 def _batch(file: Path, participants: int, workers: int, scheduler: str | None, out: Path | None,
            mcap: str) -> None:
     from bikesim.protocol.load import load_experiment
-    from bikesim.study.batch import BatchSpec, check_mcap, plan_batch, run_batch
+    from bikesim.study.batch import plan_batch, run_batch
+    from bikesim.study.participant import BatchSpec, check_mcap
 
     if not 1 <= workers <= 256:
         raise InputError("must be from 1 to 256", field="--workers", value=workers, has_value=True)

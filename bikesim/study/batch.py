@@ -1,6 +1,7 @@
 """Batch studies: every trial of many synthetic participants, on local processes or Dask.
 
-One task is one participant: a worker process loads the experiment once, draws the
+One task is one participant (:mod:`bikesim.study.participant`, what a worker runs):
+a worker process loads the experiment once, draws the
 participant from the population (:mod:`bikesim.riders.population`) and runs its trials
 one after another through the full lockstep simulation (:func:`bikesim.session.trial.run_trial`).
 libsumo allows one simulation per process and is not thread-safe, so every worker is a
@@ -19,6 +20,7 @@ Output, in the batch folder:
 A participant's rows depend on the experiment, the seed and its index only, so every
 mode and worker count gives the same ``results.parquet``.
 """
+
 from __future__ import annotations
 
 import os
@@ -41,22 +43,7 @@ from bikesim.foundation.outputs import check_output_folder
 from bikesim.protocol.load import LoadedExperiment
 from bikesim.record.session import fsync_folder
 from bikesim.riders.population import participant_ids
-from bikesim.study.participant import (
-    FAILED_OUTCOMES,
-    MCAP_MODES,
-    BatchSpec,
-    McapMode,
-    ParticipantRows,
-    check_mcap,
-    loaded_experiment,
-    run_participant,
-)
-
-__all__ = ["FAILED_OUTCOMES", "MCAP_MODES", "BatchReport", "BatchSpec", "McapMode",
-           "ParticipantRows", "check_mcap", "plan_batch", "run_batch", "run_participant"]
-
-
-# The driver side ---------------------------------------------------------------------
+from bikesim.study.participant import BatchSpec, ParticipantRows, loaded_experiment, run_participant
 
 PARTICIPANTS_FOLDER = "participants"
 RESULTS_FILE = "results.parquet"

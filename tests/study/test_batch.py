@@ -29,7 +29,8 @@ from bikesim.protocol.load import load_experiment
 from bikesim.review.trial import open_trial
 from bikesim.session.trial import run_trial
 from bikesim.study import analysis
-from bikesim.study.batch import RESULTS_FILE, BatchSpec, run_batch, run_participant
+from bikesim.study.batch import RESULTS_FILE, run_batch
+from bikesim.study.participant import BatchSpec, run_participant
 from tests.conftest import DEMO, ROOT, run_cli
 from tests.protocol.test_bad_input import assert_one_line_error
 

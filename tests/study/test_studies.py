@@ -15,7 +15,8 @@ import pytest
 
 from bikesim.protocol.load import load_experiment
 from bikesim.study import analysis
-from bikesim.study.batch import BatchSpec, run_batch
+from bikesim.study.batch import run_batch
+from bikesim.study.participant import BatchSpec
 from tests.conftest import ROOT
 
 
