@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -20,6 +21,14 @@ class CliResult:
     returncode: int
     stdout: str
     stderr: str
+
+
+def ctrl_c_interrupts() -> None:
+    """A child's ``preexec_fn``: SIGINT acts as the operator's Ctrl-C in it even when the
+    tests were started with SIGINT ignored, as a shell's background jobs are. An ignored
+    SIGINT is inherited across exec, and Python then installs no KeyboardInterrupt
+    handler, so a signal meant as Ctrl-C would do nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def run_cli(*args: str | Path, cwd: Path | None = None, timeout: float = 300,

@@ -20,7 +20,7 @@ import pytest
 
 from bikesim.record.mcap import read_trial
 from bikesim.record.recover import recover
-from tests.conftest import ROOT, CliResult, run_cli
+from tests.conftest import ROOT, CliResult, ctrl_c_interrupts, run_cli
 
 PACE = 4.0  # simulated seconds per wall-clock second while a run is to be cut short
 TRIALS = 3
@@ -69,7 +69,7 @@ def start_paced(experiment: Path, out: Path, log: Path, pace: float = PACE
     return subprocess.Popen(
         [sys.executable, "-m", "bikesim", "run", str(experiment), "--out", str(out),
          "--pace", str(pace)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=open(log, "wb"),
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        preexec_fn=ctrl_c_interrupts)
 
 
 def wait_for(condition: Callable[[], bool], process: subprocess.Popen[bytes], log: Path) -> None:

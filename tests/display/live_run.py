@@ -20,7 +20,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from bikesim.display.protocol import PROTOCOL, VERSION
-from tests.conftest import ROOT, TWO_LANE_STREET
+from tests.conftest import ROOT, TWO_LANE_STREET, ctrl_c_interrupts
 
 ARRIVAL_S = 2.0
 """When the first car's front reaches the near lane's conflict point [s] (the design's lag)."""
@@ -110,7 +110,7 @@ def replaying(trial: Path, *options: str) -> Iterator[tuple[subprocess.Popen[str
     process = subprocess.Popen(
         [sys.executable, "-m", "bikesim", "view", str(trial), "--port", "127.0.0.1:0", *options],
         cwd=ROOT, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        env=dict(os.environ, COLUMNS="200"))
+        env=dict(os.environ, COLUMNS="200"), preexec_fn=ctrl_c_interrupts)  # closed by Ctrl-C
     try:
         assert process.stdout is not None
         first = process.stdout.readline()
