@@ -4,7 +4,7 @@ Every worker process, local or Dask, imports this module and runs
 :func:`run_participant` once per participant it is given. It imports what a trial needs
 and no more (not pandas or pyarrow, which only the driver in :mod:`bikesim.study.batch`
 uses to write the results): every worker pays for its imports before its first trial,
-and two workers pay in parallel what one pays once, so they count against the batch's
+a start-up cost that does not shrink with more workers and so counts against the batch's
 scaling.
 """
 
