@@ -19,6 +19,11 @@ def _smallest(values: Iterable[float | None]) -> float | None:
     return min(present) if present else None
 
 
+def _largest(values: Iterable[float | None]) -> float | None:
+    present = [value for value in values if value is not None]
+    return max(present) if present else None
+
+
 def _closest(lane: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     value = lane.get(name)
     return value if isinstance(value, Mapping) else {}
@@ -29,9 +34,11 @@ def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[
     and its ``/trial/summary``.
 
     ``start_moving`` [s] is when the bicycle started moving, from the trial start (empty
-    when it never did): at a kerb start, the time the rider waited.
+    when it never did): at a kerb start, the time the rider waited. ``decision`` [s] is
+    when the rider decided to go, from the trial start (empty when no decision was logged).
     ``time_to_spare``, ``min_distance`` and ``min_ttc`` are the smallest over the
-    lanes; ``<measure>.<lane>`` columns give each lane's value, and
+    lanes, ``max_timing_error`` [s] the largest (empty when no designed lag or gap was
+    reached); ``<measure>.<lane>`` columns give each lane's value, and
     ``min_distance_t.<lane>``/``min_distance_vehicle.<lane>`` (and the same for
     ``min_ttc``) when and with which vehicle it happened (its SUMO id, ``<lane>.NNN``, NNN
     its number from 1). ``accepted_gap_number`` is the accepted gap's number in its lane
@@ -45,6 +52,7 @@ def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[
     (:func:`bikesim.foundation.measures.judged_gaps`): the data of a gap-acceptance analysis.
     """
     accepted = summary.get("accepted_gap") or {}
+    decision = summary.get("decision")
     lanes = summary.get("lanes", [])
     record: dict[str, Any] = {
         "experiment": meta.get("experiment"),
@@ -62,10 +70,12 @@ def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[
         "accepted_gap_achieved": accepted.get("achieved"),
         "start_delay": summary.get("start_delay"),
         "start_moving": summary.get("start_moving"),
+        "decision": decision.get("t") if isinstance(decision, Mapping) else None,
         "crossing_time": summary.get("crossing_time"),
         "time_to_spare": _smallest(lane.get("time_to_spare") for lane in lanes),
         "min_distance": _smallest(_closest(lane, "min_distance").get("value") for lane in lanes),
         "min_ttc": _smallest(_closest(lane, "min_ttc").get("value") for lane in lanes),
+        "max_timing_error": _largest(lane.get("max_timing_error") for lane in lanes),
         "collisions": len(summary.get("collisions", [])),
         "sumo_collisions": len(summary.get("sumo_collisions", [])),
         # Open-ended gaps (no vehicle came) have no size: NaN, so the list stays numeric.
@@ -76,6 +86,7 @@ def summary_record(meta: Mapping[str, str], summary: Mapping[str, Any]) -> dict[
     for lane in lanes:
         name = lane["lane"]
         record[f"time_to_spare.{name}"] = lane.get("time_to_spare")
+        record[f"max_timing_error.{name}"] = lane.get("max_timing_error")
         for measure in ("min_distance", "min_ttc"):
             closest = _closest(lane, measure)
             record[f"{measure}.{name}"] = closest.get("value")

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from typing import get_args
 
 import orjson
 import pandas as pd
 import pytest
 
-from bikesim.protocol.protocol import DEFAULT_MEASURES
+from bikesim.protocol.protocol import DEFAULT_MEASURES, MeasureName
 from bikesim.review import open_trial
 from bikesim.review.tables import folder_columns
 from tests.cli.test_run_review import WIDE, table_rows
@@ -96,6 +97,15 @@ def test_the_trials_table_exports_the_summaries_values(runs: Path, tmp_path: Pat
                 assert record[f"min_distance.{lane['lane']}"] == lane["min_distance"]["value"]
                 assert record[f"min_distance_vehicle.{lane['lane']}"] == lane["min_distance"]["vehicle"]
             assert record["sumo_collisions"] == len(summary["sumo_collisions"])
+            assert record["decision"] == summary["decision"]["t"]
+            errors = [lane["max_timing_error"] for lane in lanes]
+            assert record["max_timing_error"] == max(errors)
+            for lane, error in zip(lanes, errors, strict=True):
+                assert record[f"max_timing_error.{lane['lane']}"] == error
+        # Every measure a protocol may list is in the table, whatever `measures:` says.
+        for measure in get_args(MeasureName):
+            assert any(column == measure or column.startswith((f"{measure}_", f"{measure}."))
+                       for column in table.columns), measure
 
 
 def test_the_trials_table_never_overwrites_a_file(runs: Path, tmp_path: Path) -> None:
