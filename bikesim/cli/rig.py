@@ -24,7 +24,7 @@ rig_app = typer.Typer(no_args_is_help=True,
 
 @rig_app.command()
 def gear(
-    mass: Annotated[str, typer.Option(help="Rider plus bicycle mass to emulate [kg].")],
+    mass: Annotated[str, typer.Option(help="Rider plus bicycle mass to emulate \\[kg].")],
     wheel: Annotated[str, typer.Option(help="Bicycle size: 20in, 24in or 26in.")] = "24in",
 ) -> None:
     """Pick the Hank hub gear whose flywheel best emulates a rider-plus-bicycle mass."""

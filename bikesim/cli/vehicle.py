@@ -17,7 +17,7 @@ vehicle_app = typer.Typer(no_args_is_help=True, help="Look at a vehicle model be
 @vehicle_app.command()
 def stability(
     preset: Annotated[str, typer.Argument(help="A bicycle preset, e.g. Meijaard2007.")],
-    speeds: Annotated[str, typer.Option(help="Speeds A:B:STEP [m/s].")] = "0:10:0.5",
+    speeds: Annotated[str, typer.Option(help="Speeds FIRST:LAST:STEP \\[m/s].")] = "0:10:0.5",
     plot: Annotated[Path | None, typer.Option(
         help="Also plot real and imaginary parts against speed (.png, .pdf or .svg).")] = None,
 ) -> None:

@@ -43,18 +43,19 @@ class StabilityTable:
 
 
 def parse_speeds(text: str) -> FloatArray:
-    """``A:B:STEP`` [m/s] → the speeds A, A+STEP, … up to and including B (within STEP/1e6)."""
+    """``FIRST:LAST:STEP`` [m/s] → the speeds FIRST, FIRST+STEP, … up to and including LAST
+    (within STEP/1e6)."""
     parts = text.split(":")
     try:
         start, stop, step = (float(part) for part in parts)
     except ValueError:
-        raise InputError("must be A:B:STEP in m/s, for example 0:10:0.5", field="--speeds",
+        raise InputError("must be FIRST:LAST:STEP in m/s, for example 0:10:0.5", field="--speeds",
                          value=text, has_value=True) from None
     if not all(math.isfinite(x) for x in (start, stop, step)):
-        raise InputError("A, B and STEP must be finite", field="--speeds", value=text,
+        raise InputError("FIRST, LAST and STEP must be finite", field="--speeds", value=text,
                          has_value=True)
     if start < 0 or stop < start:
-        raise InputError("needs 0 <= A <= B", field="--speeds", value=text, has_value=True)
+        raise InputError("needs 0 <= FIRST <= LAST", field="--speeds", value=text, has_value=True)
     if step <= 0:
         raise InputError("STEP must be > 0", field="--speeds", value=text, has_value=True)
     count = math.floor((stop - start) / step * (1 + 1e-6)) + 1

@@ -61,8 +61,8 @@ def test_speeds_include_the_end_point() -> None:
 
 @pytest.mark.parametrize(("args", "needle"), [
     (("NoSuchBicycle",), "PRESET: 'NoSuchBicycle': is not a bicycle preset; choose one of Meijaard2007"),
-    (("Meijaard2007", "--speeds", "0:10"), "--speeds: '0:10': must be A:B:STEP"),
-    (("Meijaard2007", "--speeds", "5:1:1"), "--speeds: '5:1:1': needs 0 <= A <= B"),
+    (("Meijaard2007", "--speeds", "0:10"), "--speeds: '0:10': must be FIRST:LAST:STEP"),
+    (("Meijaard2007", "--speeds", "5:1:1"), "--speeds: '5:1:1': needs 0 <= FIRST <= LAST"),
     (("Meijaard2007", "--speeds", "0:1:0"), "--speeds: '0:1:0': STEP must be > 0"),
     (("Meijaard2007", "--plot", "no-such-folder/plot.png"), "its folder does not exist"),
     (("Meijaard2007", "--plot", "plot.txt"), "must end in .png, .pdf, .svg"),
