@@ -3,6 +3,7 @@ one with, on the terminal."""
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,7 +14,7 @@ from rich.table import Table
 
 from bikesim.cli.common import guarded, stderr, stdout
 from bikesim.errors import InputError
-from bikesim.foundation.outputs import check_output_file
+from bikesim.foundation.outputs import check_new_file
 from bikesim.foundation.text import plural
 
 if TYPE_CHECKING:
@@ -203,14 +204,18 @@ def _virtual_rig(listen: str, rig_file: Path, rider: str, go_after: float, torqu
     from bikesim.hil.script import RiderScript, load_script
     from bikesim.hil.virtual_rig import VirtualRig, stop_on_signals, write_stats
 
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError("must be > 0 s", field="--duration", value=duration, has_value=True)
     for option, target in (("--log", log), ("--stats", stats)):
         if target is not None:
-            check_output_file(target, option)
+            check_new_file(target, option)
     settings = _link_settings(rig_file)
     if rider == "synthetic":
-        if not (go_after >= 0 and 0 < torque <= settings.pedal_torque_max):
-            raise InputError(f"--go-after must be ≥ 0 s and --torque in (0, {settings.pedal_torque_max:g}] "
-                             "N·m", field="--torque", value=torque, has_value=True)
+        if not go_after >= 0:
+            raise InputError("must be ≥ 0 s", field="--go-after", value=go_after, has_value=True)
+        if not 0 < torque <= settings.pedal_torque_max:
+            raise InputError(f"must be in (0, {settings.pedal_torque_max:g}] N·m", field="--torque",
+                             value=torque, has_value=True)
         script = RiderScript.push_off(go_after, torque)
     else:
         script = load_script(Path(rider))

@@ -60,7 +60,7 @@ PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def check_plot_path(path: Path) -> None:
-    """Refuse, before any work, a ``--plot`` file that could not be written."""
+    """Refuse, before any work, a ``--plot`` file that exists or could not be written."""
     if path.suffix.lower() not in PLOT_SUFFIXES:
         raise InputError(f"must end in {', '.join(PLOT_SUFFIXES)}", file=path, field="--plot")
-    check_output_file(path, "--plot")
+    check_new_file(path, "--plot")

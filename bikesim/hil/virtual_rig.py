@@ -106,6 +106,8 @@ class Faults:
         if self.silent_after is not None and not self.silent_after >= 0:
             raise InputError("must be ≥ 0 s", field="--silent-after", value=self.silent_after,
                              has_value=True)
+        if self.seed < 0:  # numpy's generators take no negative seed
+            raise InputError("must be ≥ 0", field="--seed", value=self.seed, has_value=True)
 
 
 @dataclass

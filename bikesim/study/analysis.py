@@ -161,6 +161,24 @@ def check_results(frame: pd.DataFrame, source: str) -> None:
                              file=source, field="gaps_accepted")
 
 
+def check_seed(seed: int) -> None:
+    """Refuse a ``--seed`` that numpy's generators do not take."""
+    if seed < 0:
+        raise InputError("must be ≥ 0", field="--seed", value=seed, has_value=True)
+
+
+def check_covariates(frame: pd.DataFrame, covariates: Sequence[str]) -> None:
+    """Refuse a ``--covariate`` that is not a numeric column of ``frame``: a model's term
+    must be a number per trial, and a text column would leave every trial out of the fit."""
+    for name in covariates:
+        if name not in frame.columns:
+            raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
+                             field="--covariate", value=name, has_value=True)
+        if not pd.api.types.is_numeric_dtype(frame[name]):
+            raise InputError("is not a numeric column: a covariate is a number per trial",
+                             field="--covariate", value=name, has_value=True)
+
+
 def read_results(path: Path) -> pd.DataFrame:
     """Read a results table from the parquet file ``path`` and check it
     (:func:`check_results`); any file that is not one is an :class:`InputError`."""

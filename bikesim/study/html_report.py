@@ -25,6 +25,7 @@ import orjson
 import pandas as pd
 
 from bikesim.errors import BikesimError, InputError
+from bikesim.foundation.outputs import check_new_file
 from bikesim.study import analysis
 from bikesim.study.report import analysed_trials
 
@@ -441,14 +442,10 @@ def write_report(source: Path, out: Path, *, seed: int = 0, practice: bool = Fal
     """Write the report of ``source`` to ``out``, whole or not at all."""
     if out.suffix.lower() not in (".html", ".htm"):
         raise InputError("must end in .html", field="--out", value=str(out), has_value=True)
-    if not out.parent.is_dir():
-        raise InputError("no such folder", file=out.parent)
+    check_new_file(out, "--out")
+    analysis.check_seed(seed)
     study = load_study(source, practice)
-    for name in covariates:
-        if name not in study.frame.columns:
-            raise InputError(f"is not a column of the results "
-                             f"({', '.join(map(str, study.frame.columns))})",
-                             field="--covariate", value=name, has_value=True)
+    analysis.check_covariates(study.frame, covariates)
     text = render(study, seed, covariates)
     partial = out.with_name(f".{out.name}.partial")
     try:

@@ -11,6 +11,7 @@ import pandas as pd
 from rich.table import Table
 
 from bikesim.errors import InputError
+from bikesim.foundation.outputs import check_new_file, check_plot_path
 from bikesim.foundation.text import plural
 from bikesim.study import analysis
 
@@ -23,10 +24,14 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
     plot's path when asked). Every option, and whether the table can answer it, is
     checked before anything is yielded: bad input prints nothing."""
     counts = _counts(power) if power is not None else None
+    if replicates < 1:
+        raise InputError("must be at least 1", field="--replicates", value=replicates,
+                         has_value=True)
+    analysis.check_seed(seed)
     if plot is not None:
-        from bikesim.foundation.outputs import check_plot_path
-
         check_plot_path(plot)
+    if json_path is not None:
+        check_new_file(json_path, "--json")
     frame, left_out = analysed_trials(analysis.read_results(path), path, practice)
     left_out = f" ({left_out})" if left_out else ""
     if by != "group":
@@ -34,10 +39,7 @@ def analysis_tables(path: Path, *, plot: Path | None = None, by: str = "group",
             raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
                              field="--by", value=by, has_value=True)
         frame = frame.assign(group=frame[by].astype(str))
-    for name in covariates:
-        if name not in frame.columns:
-            raise InputError(f"is not a column of the results ({', '.join(map(str, frame.columns))})",
-                             field="--covariate", value=name, has_value=True)
+    analysis.check_covariates(frame, covariates)
     groups = analysis.judgements(frame)["group"].nunique()
     if counts is not None and groups != 2:
         raise InputError(f"compares two groups; the results hold {groups} (by {by})",

@@ -86,6 +86,9 @@ COMMANDS: dict[str, tuple[Command, str]] = {
     "review DIR --csv": (lambda out, t, _r: ["review", t.parent, "--csv", out / "trials.csv"],
                          "trials.csv"),
     "analyze --plot": (lambda out, _t, r: ["analyze", r, "--plot", out / "curves.png"], "curves.png"),
+    "analyze --json": (lambda out, _t, r: ["analyze", r, "--json", out / "estimates.json"],
+                       "estimates.json"),
+    "report --out": (lambda out, _t, r: ["report", r, "--out", out / "report.html"], "report.html"),
     "recover --out": (lambda out, t, _r: ["recover", t.with_name(t.name + ".partial"), "--out",
                                           out / "trial-001.mcap"], "trial-001.mcap"),
     "schema --out": (lambda out, _t, _r: ["schema", "--out", out / "schemas"], "schemas"),
@@ -120,4 +123,32 @@ def test_a_command_refuses_an_output_it_cannot_write(command: str, unwritable: t
     assert line.startswith(f"bikesim: error: {shown}: ") or f"'{shown}'" in line, line
     assert reason in line, line
     assert done.stdout == ""
+    assert (listing(tmp_path), listing(trial.parent)) == before
+
+
+FILE_OUTPUTS = sorted(name for name in COMMANDS
+                      if name not in ("run --out", "batch --out", "review --export", "schema --out"))
+"""The commands whose output is one file."""
+
+
+@pytest.mark.parametrize("command", FILE_OUTPUTS)
+def test_a_command_refuses_an_output_file_that_exists(command: str, trial: Path, results: Path,
+                                                      tmp_path: Path) -> None:
+    """bikesim never overwrites a file: not a colleague's, and not the experiment file given
+    by mistake as the output."""
+    folder = tmp_path / "outputs"
+    folder.mkdir()
+    arguments, output = COMMANDS[command]
+    shutil.copy(trial, trial.with_name(trial.name + ".partial"))
+    existing = folder / output
+    existing.write_text("a file somebody keeps\n")
+    before = listing(tmp_path), listing(trial.parent)
+    done = run_cli(*arguments(folder, trial, results), cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    line = done.stderr.strip()
+    assert_one_line(done.stderr, line)
+    assert line.startswith(f"bikesim: error: {existing}: ") or f"'{existing}'" in line, line
+    assert "already exists; bikesim never" in line, line
+    assert done.stdout == ""
+    assert existing.read_text() == "a file somebody keeps\n"
     assert (listing(tmp_path), listing(trial.parent)) == before

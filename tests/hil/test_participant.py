@@ -108,6 +108,25 @@ def test_faults_and_stuck_sensors_are_checked() -> None:
         Faults(loss=1.0)
 
 
+@pytest.mark.parametrize(("option", "value", "expected"), [
+    ("--seed", "-1", "--seed: -1: must be ≥ 0"),
+    ("--duration", "0", "--duration: 0.0: must be > 0 s"),
+    ("--duration", "nan", "--duration: nan: must be > 0 s"),
+    ("--go-after", "-1", "--go-after: -1.0: must be ≥ 0 s"),
+    ("--torque", "0", "--torque: 0.0: must be in (0, "),
+])
+def test_the_virtual_rig_refuses_a_bad_option_in_one_line(tmp_path: Path, option: str, value: str,
+                                                         expected: str) -> None:
+    from tests.conftest import run_cli
+
+    done = run_cli("virtual-rig", "--listen", "udp://127.0.0.1:0", "--rig", DEMO_REALTIME,
+                   "--duration", "5", option, value, cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.startswith(f"bikesim: error: {expected}"), done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert done.stdout == ""
+
+
 @given(st.lists(st.integers(0, 10_000_000), max_size=200))
 def test_the_round_trip_percentiles_are_those_of_the_samples(trips: list[int]) -> None:
     stats = VirtualRigStats(round_trips_ns=trips).as_dict()

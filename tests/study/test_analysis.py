@@ -578,6 +578,25 @@ def test_analyze_refuses_an_unknown_column_in_one_line(pilot: pd.DataFrame, tmp_
     assert not (tmp_path / "out.json").exists()
 
 
+@pytest.mark.parametrize(("args", "expected"), [
+    (["--covariate", "group"], "--covariate: 'group': is not a numeric column"),
+    (["--seed", "-1"], "--seed: -1: must be ≥ 0"),
+    (["--power", "4", "--replicates", "0"], "--replicates: 0: must be at least 1"),
+])
+def test_analyze_refuses_a_bad_option_before_any_output(pilot: pd.DataFrame, tmp_path: Path,
+                                                        args: list[str], expected: str) -> None:
+    from tests.conftest import run_cli
+
+    results = tmp_path / "results.parquet"
+    with_waits(pilot).to_parquet(results)
+    done = run_cli("analyze", results, *args, "--json", tmp_path / "out.json")
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"bikesim: error: {expected}"), done.stderr
+    assert done.stdout == ""
+    assert not (tmp_path / "out.json").exists()
+
+
 def test_results_without_the_waits_say_so_in_the_json(pilot: pd.DataFrame) -> None:
     written = analysis.estimates(pilot)
     assert written["waiting"] == {"km_median": {}, "logrank_p": None, "cox": {}}
