@@ -255,11 +255,18 @@ def iter_raw_messages(path: Path) -> Iterator[tuple[str, int, bytes]]:
             yield channel.topic, message.log_time, message.data
 
 
+def require_file(path: Path, what: str = "trial file") -> None:
+    """Refuse a ``path`` that is not a file: a folder, or nothing at all."""
+    if path.is_dir():
+        raise TrialFileError(f"is a folder, not a {what}", file=path)
+    if not path.is_file():
+        raise TrialFileError(f"no such {what}", file=path)
+
+
 def read_trial(path: Path, topics: list[str] | None = None) -> TrialFile:
     """Read a finished bikesim trial file (only ``topics``' messages, if given);
     anything else is a :class:`TrialFileError`."""
-    if not path.is_file():
-        raise TrialFileError("no such trial file", file=path)
+    require_file(path)
     with open(path, "rb") as stream:
         magic = stream.read(8)
     if magic != b"\x89MCAP0\r\n":

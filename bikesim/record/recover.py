@@ -44,7 +44,7 @@ from bikesim.foundation.outputs import check_output_file
 from bikesim.foundation.streams import StreamDesign
 from bikesim.foundation.text import plural
 from bikesim.record.channels import TRIAL_SUMMARY, ChannelSpec
-from bikesim.record.mcap import TrialWriter
+from bikesim.record.mcap import TrialWriter, require_file
 from bikesim.record.session import fsync_folder, move_without_overwriting
 
 PARTIAL_SUFFIX = ".partial"
@@ -125,8 +125,7 @@ def recover(partial: Path, out: Path | None = None) -> Recovered:
     ``out`` defaults to the trial's final name (``trial-NNN.mcap``); an existing
     file is never replaced.
     """
-    if not partial.is_file():
-        raise InputError("no such file", file=partial)
+    require_file(partial, "file")
     if out is None:
         if not partial.name.endswith(PARTIAL_SUFFIX):
             raise InputError("is not a .partial trial file; name the output with --out",

@@ -30,7 +30,7 @@ from ruamel.yaml import YAML
 from bikesim.errors import InputError, TrialFileError
 from bikesim.foundation.frames import VEHICLE_FIELDS
 from bikesim.record.channels import TRIAL_EVENTS, TRIAL_SUMMARY, ChannelSpec
-from bikesim.record.mcap import PROFILE
+from bikesim.record.mcap import PROFILE, require_file
 
 MAGIC = b"\x89MCAP0\r\n"
 VEHICLES_TOPIC = "/traffic/vehicles"
@@ -201,8 +201,7 @@ class TrialView:
 def open_trial(path: Path | str) -> TrialView:
     """Open a finished bikesim trial file; anything else is a :class:`TrialFileError`."""
     path = Path(path)
-    if not path.is_file():
-        raise TrialFileError("no such trial file", file=path)
+    require_file(path)
     try:
         with open(path, "rb") as stream:
             if stream.read(len(MAGIC)) != MAGIC:

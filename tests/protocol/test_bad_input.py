@@ -307,6 +307,17 @@ def test_participant_not_in_experiment(tmp_path: Path) -> None:
                           "unknown participant", "P01, P02")
 
 
+@pytest.mark.parametrize(("verb", "problem"), [("view", "is a folder, not a trial file"),
+                                               ("recover", "is a folder, not a file")])
+def test_a_folder_where_a_trial_file_is_wanted_says_so(verb: str, problem: str,
+                                                      tmp_path: Path) -> None:
+    path = tmp_path / "trial-001.mcap.partial"
+    path.mkdir()
+    result = run_cli(verb, path, cwd=tmp_path)
+    assert_one_line_error(result, f"{path}: ", problem)
+    assert result.stdout == ""
+
+
 def _foreign_mcap(path: Path) -> None:
     from mcap.writer import Writer
 
