@@ -96,6 +96,10 @@ def _review_file(path: Path, plot: Path | None, export: Path | None, fmt: str) -
 
     view = open_trial(path)
     meta = view.metadata
+    if export is not None:
+        from bikesim.review.export import check_format, export_targets
+
+        export_targets(view, export, check_format(fmt))  # an earlier export's files: refused now
     _print_summary(path, meta, view.summary, view.events)  # all checked before printing
     if plot is not None:
         from bikesim.review.plot import plot_trial

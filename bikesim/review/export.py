@@ -58,14 +58,21 @@ def write_table(frame: pd.DataFrame, path: Path, fmt: TableFormat) -> None:
         raise InputError(f"cannot write the table ({exc.strerror})", file=path) from None
 
 
-def export_tables(view: TrialView, folder: Path, fmt: TableFormat) -> list[Path]:
-    """Write every channel of ``view`` as ``<channel>.<fmt>`` (``bike_state.parquet``, …)
-    into ``folder``, created if missing; refuses, before writing anything, if any exists."""
+def export_targets(view: TrialView, folder: Path, fmt: TableFormat) -> dict[str, Path]:
+    """Each channel of ``view`` and the file ``<channel>.<fmt>`` in ``folder`` it is exported
+    to; refused if any of them exists."""
     targets = {topic: folder / f"{table_name(topic)}.{fmt}" for topic in view.topics}
     for path in targets.values():
         if path.exists():
             raise InputError("already exists; bikesim never overwrites it", file=path,
                              field="--export")
+    return targets
+
+
+def export_tables(view: TrialView, folder: Path, fmt: TableFormat) -> list[Path]:
+    """Write every channel of ``view`` as ``<channel>.<fmt>`` (``bike_state.parquet``, …)
+    into ``folder``, created if missing; refuses, before writing anything, if any exists."""
+    targets = export_targets(view, folder, fmt)
     if folder.exists() and not folder.is_dir():
         raise InputError("is not a folder", file=folder, field="--export")
     try:

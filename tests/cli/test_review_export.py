@@ -71,6 +71,7 @@ def test_export_refuses_to_overwrite_and_writes_nothing(trial: Path, tmp_path: P
     assert done.stderr.strip().splitlines() == [
         f"bikesim: error: {existing}: --export: already exists; bikesim never overwrites it"]
     assert "Traceback" not in done.stderr
+    assert done.stdout == ""  # refused before the review was printed
     assert [p.name for p in folder.iterdir()] == ["trial_events.csv"]
     assert existing.read_text() == "keep me\n"
     # Into another format the same folder is fine.
