@@ -17,7 +17,7 @@ import numpy as np
 import orjson
 
 import bikesim
-from bikesim.errors import BikesimError, InputError
+from bikesim.errors import BikesimError
 from bikesim.foundation.measures import compute_measures
 from bikesim.foundation.network import read_lanes
 from bikesim.foundation.signal_names import BIKE_LEAN, RIDER_STEER_TORQUE, RIG_PEDAL_SPEED, RIG_PEDAL_TORQUE
@@ -167,9 +167,9 @@ def participant_wiring(loaded: LoadedExperiment) -> RiderWiring:
     experiment = loaded.experiment
     settings = experiment.bicycle
     if settings is None or loaded.bicycle is None:
-        raise InputError("a participant's controls drive a bicycle; this experiment rides a "
-                         "motorcycle, which real-time mode does not drive yet", field="rider.model",
-                         value=experiment.rider.model, has_value=True)
+        raise loaded.document.error("a participant's controls drive a bicycle; this experiment "
+                                    "rides a motorcycle, which real-time mode does not drive yet",
+                                    ("rider", "model"), value=experiment.rider.model)
     steers = loaded.lateral is not None and settings.lateral is not None
     wiring = RiderWiring(steers=steers, renders_steer=steers, platform=experiment.platform is not None,
                          upright_below=loaded.steering.engage_speed if loaded.steering else 0.0)
@@ -179,9 +179,9 @@ def participant_wiring(loaded: LoadedExperiment) -> RiderWiring:
     unit = pedal_class(pedal)
     if unit.speed_source:
         usable = " or ".join(name for name, known in PEDAL_UNITS.items() if not known.unit.speed_source)
-        raise InputError(f"a {pedal.unit} rig makes the speed itself, which real-time mode does "
-                         f"not take from the link yet; use a {usable} pedal",
-                         field="rig.pedal.unit", value=pedal.unit, has_value=True)
+        raise loaded.document.error(f"a {pedal.unit} rig makes the speed itself, which real-time "
+                                    f"mode does not take from the link yet; use a {usable} pedal",
+                                    ("rig", "pedal", "unit"), value=pedal.unit)
     params = loaded.bicycle
     # The brake renders the road's resistance at the shaft its limit is stated for.
     return dataclasses.replace(wiring, resistance=LongitudinalModel(params).resistance,

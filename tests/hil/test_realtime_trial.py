@@ -291,18 +291,23 @@ def test_a_session_on_the_virtual_rig_resumes_after_a_failsafe_like_a_simulated_
     assert math.isfinite(rig.stats["round_trip_p99_us"])
 
 
-@pytest.mark.parametrize(("experiment", "problem"), [
-    ("demo-rig.yaml", "rig.pedal.unit: 'flywheel_drag': a flywheel_drag rig makes the speed itself"),
-    ("demo-motorcycle.yaml",
+@pytest.mark.parametrize(("experiment", "entry", "problem"), [
+    ("demo-rig.yaml", "unit: flywheel_drag",
+     "rig.pedal.unit: 'flywheel_drag': a flywheel_drag rig makes the speed itself"),
+    ("demo-motorcycle.yaml", "model: motorcycle_critical_gap",
      "rider.model: 'motorcycle_critical_gap': a participant's controls drive a bicycle"),
 ])
 def test_what_the_link_cannot_drive_is_refused_before_the_rig_is_called(
-        tmp_path: Path, experiment: str, problem: str) -> None:
-    done = run_cli("run", DEMO_REALTIME.parent / experiment, "--realtime", "--rig",
-                   "udp://127.0.0.1:9", "--out", tmp_path)
+        tmp_path: Path, experiment: str, entry: str, problem: str) -> None:
+    file = DEMO_REALTIME.parent / experiment
+    done = run_cli("run", file, "--realtime", "--rig", "udp://127.0.0.1:9", "--out", tmp_path)
     assert done.returncode == 2
+    # The line names the file and the line of the entry, as any other bad input does.
+    line = next(number for number, text in enumerate(file.read_text().splitlines(), 1) if entry in text)
+    column = file.read_text().splitlines()[line - 1].index(entry) + len(entry.split(": ")[0]) + 3
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"bikesim: error: {problem}")
+    assert len(lines) == 1 and lines[0].startswith(
+        f"bikesim: error: {file}:{line}:{column}: {problem}"), done.stderr
     assert not any(tmp_path.iterdir())
 
 
