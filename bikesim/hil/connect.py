@@ -26,18 +26,20 @@ HELLO_PERIOD_S = 0.02
 
 
 class RigConnection:
-    """The link to the rig at ``address`` (``udp://HOST:PORT``) for a whole session, every
-    command clamped to ``limits``; use it in a ``with`` block."""
+    """The link to the rig at ``address`` (``udp://HOST:PORT``, the command line's ``--rig``,
+    which its errors name) for a whole session, every command clamped to ``limits``; use it
+    in a ``with`` block."""
 
     def __init__(self, address: str, settings: LinkSettings, limits: DeviceLimits, *,
                  answer_within: float = 2.0, rehearsal: bool = False) -> None:
-        host, _ = parse_udp(address)
+        host, _ = parse_udp(address, "--rig")
         self.address = address
         self.settings = settings
         self.rehearsal = rehearsal
         self.answer_within = answer_within
         local = "udp://[::]:0" if ":" in host else "udp://0.0.0.0:0"
-        self.link = DeviceLink(local, address, limits, stale_after_s=settings.watchdog)
+        self.link = DeviceLink(local, address, limits, stale_after_s=settings.watchdog,
+                               option="--rig")
 
     def __enter__(self) -> Self:
         self.link.__enter__()

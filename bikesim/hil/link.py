@@ -59,16 +59,18 @@ class LinkError(BikesimError):
     """The link was used while closed, or its socket failed while running."""
 
 
-def parse_udp(address: str) -> tuple[str, int]:
+def parse_udp(address: str, option: str | None = None) -> tuple[str, int]:
     """(host, port) of ``udp://HOST:PORT``; HOST is a name, an IPv4 address or an IPv6
     address in brackets (returned without them), PORT 0 to 65535. Anything else is an
-    :class:`InputError` naming the address."""
+    :class:`InputError` naming the address, and the command-line ``option`` that gave it."""
     match = _ADDRESS.fullmatch(address) if isinstance(address, str) else None
     if match is None:
-        raise InputError("not a UDP address: expected udp://HOST:PORT", value=address, has_value=True)
+        raise InputError("not a UDP address: expected udp://HOST:PORT", field=option, value=address,
+                         has_value=True)
     host, port = match.group(1), int(match.group(2))
     if port > 65_535:
-        raise InputError(f"port {port} is out of range 0 to 65535", value=address, has_value=True)
+        raise InputError(f"port {port} is out of range 0 to 65535", field=option, value=address,
+                         has_value=True)
     return host.strip("[]"), port
 
 
@@ -85,26 +87,29 @@ def newer(a: int, b: int) -> bool:
     return 0 < (a - b) % SEQ_MODULUS < SEQ_MODULUS // 2
 
 
-def _resolve(address: str, *, passive: bool, family: int = socket.AF_UNSPEC) -> tuple[int, Any]:
-    host, port = parse_udp(address)
+def _resolve(address: str, *, passive: bool, family: int = socket.AF_UNSPEC,
+             option: str | None = None) -> tuple[int, Any]:
+    host, port = parse_udp(address, option)
     flags = socket.AI_PASSIVE if passive else 0
     try:
         found = socket.getaddrinfo(host, port, family, socket.SOCK_DGRAM, 0, flags)
     except socket.gaierror as exc:
-        raise InputError(f"cannot resolve the host: {exc.strerror}", value=address,
+        raise InputError(f"cannot resolve the host: {exc.strerror}", field=option, value=address,
                          has_value=True) from None
     if not found:
-        raise InputError("the host has no address", value=address, has_value=True)
+        raise InputError("the host has no address", field=option, value=address, has_value=True)
     return found[0][0], found[0][4]
 
 
 class _UdpEnd:
-    """A non-blocking UDP socket bound to ``local``, opened by ``with``."""
+    """A non-blocking UDP socket bound to ``local``, opened by ``with``; ``option``: the
+    command-line option that gave its addresses, which its errors name."""
 
-    def __init__(self, local: str, remote: str | None) -> None:
-        parse_udp(local)
-        if remote is not None and parse_udp(remote)[1] == 0:
-            raise InputError("cannot send to port 0", value=remote, has_value=True)
+    def __init__(self, local: str, remote: str | None, option: str | None = None) -> None:
+        self._option = option
+        parse_udp(local, option)
+        if remote is not None and parse_udp(remote, option)[1] == 0:
+            raise InputError("cannot send to port 0", field=option, value=remote, has_value=True)
         self._local = local
         self._remote_address = remote
         self._remote: Any = None
@@ -116,16 +121,17 @@ class _UdpEnd:
     def __enter__(self) -> Self:
         if self._socket is not None:
             raise LinkError(f"{self._local} is already open")
-        family, sockaddr = _resolve(self._local, passive=True)
+        option = self._option
+        family, sockaddr = _resolve(self._local, passive=True, option=option)
         remote = None
         if self._remote_address is not None:
-            remote = _resolve(self._remote_address, passive=False, family=family)[1]
+            remote = _resolve(self._remote_address, passive=False, family=family, option=option)[1]
         sock = socket.socket(family, socket.SOCK_DGRAM)
         try:
             sock.bind(sockaddr)
         except OSError as exc:
             sock.close()
-            raise InputError(f"cannot bind: {exc.strerror or exc}", value=self._local,
+            raise InputError(f"cannot bind: {exc.strerror or exc}", field=option, value=self._local,
                              has_value=True) from None
         sock.setblocking(False)
         self._socket = sock
@@ -253,8 +259,8 @@ class DeviceLink(_UdpEnd):
     """
 
     def __init__(self, local: str, remote: str | None, limits: DeviceLimits,
-                 stale_after_s: float = 0.05) -> None:
-        super().__init__(local, remote)
+                 stale_after_s: float = 0.05, option: str | None = None) -> None:
+        super().__init__(local, remote, option)
         if not isinstance(limits, DeviceLimits):
             raise InputError("must be a DeviceLimits", field="limits", value=limits, has_value=True)
         if isinstance(stale_after_s, bool) or not isinstance(stale_after_s, int | float) \
@@ -385,8 +391,8 @@ class RigEndpoint(_UdpEnd):
     """The rig's end of the link, bound to ``local``, sending sensor packets to ``remote``
     (None: to the sender of the last valid command)."""
 
-    def __init__(self, local: str, remote: str | None = None) -> None:
-        super().__init__(local, remote)
+    def __init__(self, local: str, remote: str | None = None, option: str | None = None) -> None:
+        super().__init__(local, remote, option)
         self.stats = RigStats()
 
     @property

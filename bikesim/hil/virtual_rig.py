@@ -156,7 +156,7 @@ class VirtualRig:
 
     def __init__(self, listen: str, settings: LinkSettings, script: RiderScript,
                  faults: Faults = Faults(), command_log: Path | None = None) -> None:
-        self.endpoint = RigEndpoint(listen)
+        self.endpoint = RigEndpoint(listen, option="--listen")
         self.settings = settings
         self.script = script
         self.faults = faults

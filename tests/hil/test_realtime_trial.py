@@ -244,8 +244,7 @@ def test_a_rig_that_cannot_be_reached_is_one_line_and_exit_2_before_any_trial(
     done = run_cli("run", DEMO_REALTIME, "--realtime", "--rig", address, "--out", tmp_path)
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("bikesim: error: ")
-    assert address in lines[0] or "not a UDP address" in lines[0]
+    assert len(lines) == 1 and lines[0].startswith(f"bikesim: error: --rig: {address!r}: "), lines
     assert not any(tmp_path.iterdir())  # no session, no trial file
 
 
@@ -256,7 +255,7 @@ def test_a_rig_address_that_cannot_be_bound_is_one_line_and_exit_2(tmp_path: Pat
         done = run_cli("virtual-rig", "--listen", f"udp://127.0.0.1:{port}", "--rig", DEMO_REALTIME)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        f"bikesim: error: 'udp://127.0.0.1:{port}': cannot bind: Address already in use"]
+        f"bikesim: error: --listen: 'udp://127.0.0.1:{port}': cannot bind: Address already in use"]
 
 
 def test_rig_without_realtime_is_refused(tmp_path: Path) -> None:
