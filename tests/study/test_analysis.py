@@ -562,29 +562,14 @@ def test_analyze_writes_every_estimate_under_its_stable_key(tmp_path: Path) -> N
 
 
 @pytest.mark.parametrize(("args", "expected"), [
-    (["--by", "colour"], "--by"),
-    (["--covariate", "colour"], "--covariate"),
-])
-def test_analyze_refuses_an_unknown_column_in_one_line(pilot: pd.DataFrame, tmp_path: Path,
-                                                       args: list[str], expected: str) -> None:
-    from tests.conftest import run_cli
-
-    results = tmp_path / "results.parquet"
-    with_waits(pilot).to_parquet(results)
-    done = run_cli("analyze", results, *args, "--json", tmp_path / "out.json")
-    assert done.returncode == 2
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and expected in lines[0] and "colour" in lines[0], done.stderr
-    assert not (tmp_path / "out.json").exists()
-
-
-@pytest.mark.parametrize(("args", "expected"), [
+    (["--by", "colour"], "--by: 'colour': is not a column of the results"),
+    (["--covariate", "colour"], "--covariate: 'colour': is not a column of the results"),
     (["--covariate", "group"], "--covariate: 'group': is not a numeric column"),
     (["--seed", "-1"], "--seed: -1: must be ≥ 0"),
     (["--power", "4", "--replicates", "0"], "--replicates: 0: must be at least 1"),
 ])
-def test_analyze_refuses_a_bad_option_before_any_output(pilot: pd.DataFrame, tmp_path: Path,
-                                                        args: list[str], expected: str) -> None:
+def test_analyze_refuses_a_bad_option_in_one_line_before_any_output(
+        pilot: pd.DataFrame, tmp_path: Path, args: list[str], expected: str) -> None:
     from tests.conftest import run_cli
 
     results = tmp_path / "results.parquet"
