@@ -9,6 +9,7 @@ and exit code 2 (bad input) or 1 (failure while running), without a traceback un
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -24,6 +25,7 @@ from bikesim.cli.vehicle import vehicle_app
 from bikesim.cli.view import view
 from bikesim.foundation.outputs import check_output_folder
 from bikesim.foundation.text import plural
+from bikesim.session.runner import Terminated, stop_once
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Traffic-crossing experiments on riding simulators, in lockstep with SUMO.")
@@ -111,9 +113,37 @@ app.add_typer(vehicle_app, name="vehicle")
 app.add_typer(rig_app, name="rig")
 
 
+def _by_sigterm(exc: BaseException) -> bool:
+    """Whether ``exc`` comes of a :class:`Terminated`: typer ends every KeyboardInterrupt
+    with exit code 130, raised from it."""
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, Terminated):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
+
+
+TERMINATED = "bikesim: terminated by SIGTERM; finished trial files are kept"
+
+
 def main() -> None:
+    # SIGTERM (a lab PC shutting down, a job scheduler, `timeout`) is taken as Ctrl-C, so that
+    # the running trial's file is finished (aborted) and kept: Python's default would end the
+    # process at once and leave the trial's .partial. The exit code stays SIGTERM's, 128 + 15.
+    signal.signal(signal.SIGTERM, stop_once)
     try:
         app()
+    except Terminated:
+        stderr.print(TERMINATED)
+        sys.exit(143)
     except KeyboardInterrupt:
         stderr.print("bikesim: interrupted; finished trial files are kept")
         sys.exit(130)
+    except SystemExit as exc:
+        if exc.code == 130 and _by_sigterm(exc):
+            stderr.print(TERMINATED)
+            sys.exit(143)
+        raise

@@ -12,6 +12,7 @@ What a front end shows is its own business: it is told through :class:`SessionRe
 from __future__ import annotations
 
 import contextlib
+import signal
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +22,8 @@ from bikesim.errors import BikesimError, InputError
 from bikesim.foundation.outputs import check_output_folder
 
 if TYPE_CHECKING:
+    from types import FrameType
+
     from bikesim.display.link import ViewServer
     from bikesim.foundation.streams import PlannedVehicle
     from bikesim.hil.connect import RigConnection
@@ -145,6 +148,36 @@ class SessionReport(Protocol):
         """Every trial to run ran; their files are in ``folder``."""
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a lab PC shutting down, a job scheduler, ``timeout``), taken as the operator's
+    Ctrl-C: as a KeyboardInterrupt it takes every path that finishes and keeps an interrupted
+    trial's file, unchanged; its text is the aborted trial's reason."""
+
+    def __str__(self) -> str:
+        return "terminated by SIGTERM"
+
+
+def stop_once(signum: int, frame: FrameType | None) -> None:
+    """A signal handler that stops the running trial as Ctrl-C does (SIGTERM as
+    :class:`Terminated`), once: SIGINT and SIGTERM are ignored from then on, so that a second
+    signal close behind the first cannot cut short the finishing of the trial's file.
+    ``timeout`` sends SIGTERM to the process and then to its process group, and a batch
+    passes its stop on to workers that a terminal's Ctrl-C or the group's SIGTERM reached too."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+
+
+def stop_trials_once() -> None:
+    """A batch worker's initializer: SIGTERM, and SIGINT unless it is ignored (a background
+    job's), go to :func:`stop_once`. It lives here rather than beside the batch because a
+    worker imports it, and the batch's module imports pandas and pyarrow, which workers
+    do without."""
+    signal.signal(signal.SIGTERM, stop_once)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, stop_once)
+
+
 def run_session(request: SessionRequest, report: SessionReport,
                 control: SessionControl | None = None) -> None:
     """Run the participant's trials still to run, each into its file.
@@ -157,7 +190,8 @@ def run_session(request: SessionRequest, report: SessionReport,
 
     Raises :class:`InputError` for bad options or input before anything is written, and
     :class:`BikesimError` when a trial is aborted (after its file is finished and kept); a
-    KeyboardInterrupt during a trial is passed on once its file is finished."""
+    KeyboardInterrupt (Ctrl-C, or SIGTERM as :class:`Terminated`) during a trial is passed on
+    once its file is finished."""
     from bikesim.protocol.load import load_experiment
     from bikesim.record.resume import (
         Study,

@@ -234,8 +234,10 @@ class Master:
         except BaseException as exc:
             error = exc
             if not phases.terminal:
-                reason = ("interrupted by the operator" if isinstance(exc, KeyboardInterrupt)
-                          else f"{type(exc).__name__}: {exc}")
+                # A bare KeyboardInterrupt is the operator's Ctrl-C; one raised for a signal
+                # says which (SIGTERM: bikesim.session.runner.Terminated).
+                reason = ((str(exc) or "interrupted by the operator")
+                          if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}")
                 phases.end("aborted", ctx.clock.stamp_ns(tick), reason)
         finally:
             if pacer is not None:

@@ -23,11 +23,14 @@ mode and worker count gives the same ``results.parquet``.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Generator, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from itertools import islice
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -43,6 +46,7 @@ from bikesim.foundation.outputs import check_output_folder
 from bikesim.protocol.load import LoadedExperiment
 from bikesim.record.session import fsync_folder
 from bikesim.riders.population import participant_ids
+from bikesim.session.runner import stop_trials_once
 from bikesim.study.participant import BatchSpec, ParticipantRows, loaded_experiment, run_participant
 
 PARTICIPANTS_FOLDER = "participants"
@@ -167,18 +171,21 @@ def _run_planned(spec: BatchSpec, loaded: LoadedExperiment, plan: BatchPlan, wor
     trial_wall = simulated = 0.0
     results = _run_local(spec, to_run, workers) if plan.client is None else \
         _run_distributed(spec, to_run, plan.client)
-    for finished in results:
-        frame = pd.DataFrame.from_records(finished.rows)
-        _write_atomically(frame, _participant_file(spec.out, finished.participant),
-                          {"plan_sha256": finished.plan_sha256})
-        for row in finished.rows:
-            outcomes[str(row["outcome"])] = outcomes.get(str(row["outcome"]), 0) + 1
-        trials += len(finished.rows)
-        unrun += finished.unrun
-        trial_wall += finished.wall_time
-        simulated += finished.simulated_time
-        if progress is not None:
-            progress(len(finished.rows) + finished.unrun)
+    # Closed as soon as the loop stops early (Ctrl-C or SIGTERM while a participant's rows are
+    # written), so that the workers are stopped then, not whenever the generator is collected.
+    with contextlib.closing(results):
+        for finished in results:
+            frame = pd.DataFrame.from_records(finished.rows)
+            _write_atomically(frame, _participant_file(spec.out, finished.participant),
+                              {"plan_sha256": finished.plan_sha256})
+            for row in finished.rows:
+                outcomes[str(row["outcome"])] = outcomes.get(str(row["outcome"]), 0) + 1
+            trials += len(finished.rows)
+            unrun += finished.unrun
+            trial_wall += finished.wall_time
+            simulated += finished.simulated_time
+            if progress is not None:
+                progress(len(finished.rows) + finished.unrun)
     frames = [pd.read_parquet(_participant_file(spec.out, pid))
               for pid in participant_ids(spec.participants)]
     combined = pd.concat(frames, ignore_index=True)
@@ -189,21 +196,46 @@ def _run_planned(spec: BatchSpec, loaded: LoadedExperiment, plan: BatchPlan, wor
                        time.perf_counter() - started, trial_wall, simulated, unrun)
 
 
-def _run_local(spec: BatchSpec, indices: Sequence[int], workers: int) -> Iterator[ParticipantRows]:
+def _run_local(spec: BatchSpec, indices: Sequence[int], workers: int
+               ) -> Generator[ParticipantRows, None, None]:
     """Each participant on a pool of ``workers`` processes, yielded as they finish."""
     if not indices:
         return
+    waiting = iter(indices)
     # spawn: a fresh interpreter per worker, never a fork of a process that holds libsumo.
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        futures: list[Future[ParticipantRows]] = [pool.submit(run_participant, spec, i)
-                                                  for i in indices]
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                             initializer=stop_trials_once) as pool:
         try:
-            for future in as_completed(futures):
-                yield future.result()
-        except BaseException:
-            # Ctrl-C or a failure: do not wait for the participants still running.
-            pool.shutdown(wait=False, cancel_futures=True)
+            # One participant per worker at a time, the next given as one finishes: the pool
+            # queues more than it runs, and a worker stopped mid-participant would run the
+            # queued ones in full before the batch could end.
+            running: set[Future[ParticipantRows]] = {
+                pool.submit(run_participant, spec, i) for i in islice(waiting, workers)}
+            while running:
+                done, running = wait(running, return_when=FIRST_COMPLETED)
+                running |= {pool.submit(run_participant, spec, i) for i in islice(waiting, len(done))}
+                for future in done:
+                    yield future.result()
+        except BaseException as exc:
+            # Ctrl-C, SIGTERM or a failure: do not wait for the participants still running.
+            _stop_workers(pool, exc)
             raise
+
+
+def _stop_workers(pool: ProcessPoolExecutor, cause: BaseException) -> None:
+    """Start nothing more on ``pool`` and stop its running participants as Ctrl-C stops a
+    trial: each worker finishes its trial's file (aborted) and ends (:func:`stop_trials_once`)."""
+    processes = list(pool._processes.values())  # no public way to reach them before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    # A terminal's Ctrl-C reaches the workers (they are in its process group); a SIGTERM sent
+    # to this process alone does not. What stopped this process is passed on, SIGINT as SIGINT
+    # and anything else as SIGTERM, so that the workers' aborted trials give its reason; a
+    # worker the first signal reached ignores the second.
+    sent = signal.SIGINT if type(cause) is KeyboardInterrupt else signal.SIGTERM
+    for process in processes:
+        if process.exitcode is None and process.pid is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(process.pid, sent)
 
 
 DASK_CONNECT_TIMEOUT = 5.0
@@ -211,7 +243,7 @@ DASK_CONNECT_TIMEOUT = 5.0
 
 
 def _run_distributed(spec: BatchSpec, indices: Sequence[int], client: Any
-                     ) -> Iterator[ParticipantRows]:
+                     ) -> Generator[ParticipantRows, None, None]:
     """Each participant as one task on the Dask cluster of ``client``."""
     if not indices:
         return

@@ -1,0 +1,115 @@
+"""SIGTERM (a lab PC shutting down, a job scheduler, ``timeout``) stops ``bikesim`` as Ctrl-C
+does, with real processes, real SUMO and real MCAP files: the running trial's file is
+finished as aborted and kept, and a batch's worker processes end with it."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from bikesim.review import open_trial
+from tests.cli.test_run_resume import session_log, start_paced, wait_for
+from tests.conftest import DEMO, ROOT, TWO_LANE_STREET
+
+
+def test_sigterm_mid_trial_finishes_it_as_aborted_and_exits_143(tmp_path: Path) -> None:
+    out, log = tmp_path / "runs", tmp_path / "terminated.log"
+    folder = out / "demo" / "P01"
+    process = start_paced(DEMO, out, log, pace=1.0)
+    try:
+        wait_for(lambda: "trial 1/3" in log.read_text()
+                 and (folder / "trial-001.mcap.partial").exists(), process, log)
+        time.sleep(1.0)  # well inside the trial, which runs for seconds at pace 1
+        process.send_signal(signal.SIGTERM)
+    finally:
+        process.wait(timeout=60)
+    assert process.returncode == 143, log.read_text()
+    assert "bikesim: terminated by SIGTERM; finished trial files are kept" in log.read_text()
+    assert sorted(p.name for p in folder.iterdir()) == ["session.jsonl", "trial-001.mcap"]
+    trial = open_trial(folder / "trial-001.mcap")  # finished: the reader takes it
+    assert (trial.summary["outcome"], trial.summary["reason"]) == ("aborted", "terminated by SIGTERM")
+    last = session_log(folder)[-1]
+    assert (last["event"], last["trial"], last["outcome"], last["reason"]) == (
+        "trial_end", 1, "aborted", "terminated by SIGTERM")
+
+
+def long_participants(folder: Path) -> Path:
+    """The demo's population riding twenty trials, 17 wall seconds or more in all: in each the
+    rider waits through 40 gaps too short to take for the one it takes."""
+    experiment = yaml.safe_load(DEMO.read_text())
+    experiment["name"] = "long"
+    experiment["traffic"]["scenario"] = str(TWO_LANE_STREET)
+    trial = {"timeout": 120, "lanes": {
+        "near": {"lag": 2.0, "gaps": [1.5] * 40 + [8.0], "speed": 11.2},
+        "far": {"lag": 4.0, "gaps": [2.0] * 30 + [8.0], "speed": 11.2}}}
+    experiment["trials"] = [trial] * 20
+    path = folder / "long.yaml"
+    path.write_text(yaml.safe_dump(experiment))
+    return path
+
+
+def running_in_group(group: int) -> list[str]:
+    """The processes of process group ``group`` that still run, as ``PID command``; a zombie
+    (ended, and not yet reaped by init since its parent ended first) does not count."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+            command = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:  # ended meanwhile
+            continue
+        # The fields after the command's name, which may hold spaces, follow its last ')'.
+        state, _, pgrp = text[text.rindex(")") + 2:].split()[:3]
+        if int(pgrp) == group and state != "Z":
+            found.append(f"{stat.parent.name} {command[:120]}")
+    return found
+
+
+def test_sigterm_to_a_batch_stops_its_workers_and_keeps_their_trial_files(tmp_path: Path) -> None:
+    """Only the batch's own process gets the signal (as from `kill PID` or a scheduler): its
+    two workers, and the third participant, must not run on, with it or after it."""
+    out, log = tmp_path / "batch", tmp_path / "batch.log"
+    with open(log, "wb") as stderr:  # the batch writes it; this process reads it back
+        batch = subprocess.Popen(
+            [sys.executable, "-m", "bikesim", "batch", str(long_participants(tmp_path)),
+             "--participants", "3", "--workers", "2", "--mcap", "all", "--out", str(out)],
+            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+    trials = out / "trials"
+    try:
+        deadline = time.monotonic() + 120
+        while not any(trials.glob("*/*.mcap.partial")):
+            assert batch.poll() is None, log.read_text()
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        time.sleep(0.5)  # inside a trial of a wall second or more
+        batch.send_signal(signal.SIGTERM)
+        signalled = time.monotonic()
+        batch.wait(timeout=60)
+        ended = time.monotonic()
+        while running_in_group(batch.pid) and time.monotonic() < ended + 10:
+            time.sleep(0.1)
+        assert running_in_group(batch.pid) == [], "processes of the batch outlived it by 10 s"
+        # A participant takes 17 s or more: the batch ran none to its end after the signal.
+        assert ended - signalled < 10, f"the batch took {ended - signalled:.1f} s to end"
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # whatever the test leaves running
+            os.killpg(batch.pid, signal.SIGKILL)
+    errors = log.read_text()
+    assert batch.returncode == 143, errors
+    assert "bikesim: terminated by SIGTERM; finished trial files are kept" in errors
+    assert not (out / "results.parquet").exists()
+    assert list(trials.glob("*/*.partial")) == []
+    outcomes = {}
+    for path in sorted(trials.glob("*/*.mcap")):
+        summary = open_trial(path).summary  # finished: the reader takes it
+        outcomes[path.relative_to(trials)] = (summary["outcome"], summary["reason"])
+    aborted = [name for name, outcome in outcomes.items() if outcome[0] == "aborted"]
+    assert aborted, outcomes
+    assert all(outcomes[name][1] == "terminated by SIGTERM" for name in aborted), outcomes
