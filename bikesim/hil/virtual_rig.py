@@ -25,6 +25,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections import deque
@@ -328,8 +329,10 @@ class RigProcess:
 @contextlib.contextmanager
 def spawn(folder: Path, rig: Path, *args: str) -> Iterator[RigProcess]:
     """Run ``bikesim virtual-rig --rig RIG ARGS`` on a free loopback port, its statistics
-    and command log in ``folder``; stopped with SIGTERM on leaving, then read back."""
-    stats, log = folder / "rig-stats.json", folder / "rig-commands.jsonl"
+    and command log in a new folder inside ``folder`` (the rig never overwrites a file, and
+    one ``folder`` may see several rigs); stopped with SIGTERM on leaving, then read back."""
+    own = Path(tempfile.mkdtemp(prefix="virtual-rig-", dir=folder))
+    stats, log = own / "rig-stats.json", own / "rig-commands.jsonl"
     process = subprocess.Popen(
         [sys.executable, "-m", "bikesim", "virtual-rig", "--listen", "udp://127.0.0.1:0",
          "--rig", str(rig), "--stats", str(stats), "--log", str(log), *args],
