@@ -16,7 +16,7 @@ from typing import Annotated
 
 import typer
 
-from bikesim.cli.common import guarded, options, stderr, stdout
+from bikesim.cli.common import OneLineUsageErrors, guarded, options, stderr, stdout
 from bikesim.cli.review import review
 from bikesim.cli.rig import rig_app
 from bikesim.cli.run import run, virtual_rig
@@ -27,7 +27,7 @@ from bikesim.foundation.outputs import check_output_folder
 from bikesim.foundation.text import plural
 from bikesim.session.runner import Terminated, stop_once
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+app = typer.Typer(add_completion=False, no_args_is_help=True, cls=OneLineUsageErrors,
                   help="Traffic-crossing experiments on riding simulators, in lockstep with SUMO.")
 
 

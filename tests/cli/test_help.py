@@ -1,4 +1,5 @@
-"""Every verb's ``--help`` shows each option's help whole.
+"""Every verb's ``--help`` shows each option's help whole, and what the command line's parser
+refuses is one line.
 
 The help goes through rich, which reads ``[word]`` as markup and ``:word:`` as an emoji: a
 unit such as ``[kg]`` vanished from the text, and ``A:B:STEP`` printed as ``A🅱STEP``."""
@@ -13,6 +14,7 @@ import typer
 from typer.testing import CliRunner
 
 from bikesim.cli.app import app
+from tests.conftest import DEMO, run_cli
 
 
 def verbs(command: Any, path: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], Any]]:
@@ -36,3 +38,30 @@ def test_the_help_shows_every_options_text_as_written(path: tuple[str, ...]) -> 
     for text in texts:
         # A backslash keeps rich from reading the bracket after it as markup.
         assert text.replace("\\[", "[") in shown, text
+
+
+@pytest.mark.parametrize(("arguments", "expected", "verb"), [
+    (("run", DEMO, "--pace", "fast"), "Invalid value for '--pace': Input should be a valid number, "
+     "unable to parse string as a number", " run"),
+    (("run", DEMO, "--particpant", "P01"),
+     "No such option: --particpant (Possible options: --participant)", " run"),
+    (("rnu", DEMO), "No such command 'rnu'. Did you mean 'run'?", ""),
+    (("batch", DEMO), "Missing option '--participants'.", " batch"),
+    (("vehicle", "stability"), "Missing argument 'preset'.", " vehicle stability"),
+])
+def test_what_the_parser_refuses_is_one_line_and_exit_2(arguments: tuple[object, ...],
+                                                        expected: str, verb: str) -> None:
+    done = run_cli(*arguments)
+    assert done.returncode == 2
+    # run_cli runs `python -m bikesim`, which the line names as the command typed.
+    assert done.stderr.splitlines() == [
+        f"bikesim: error: {expected} (see python -m bikesim{verb} --help)"]
+    assert done.stdout == ""
+
+
+@pytest.mark.parametrize("arguments", [(), ("rig",)])
+def test_a_group_without_a_verb_shows_its_help(arguments: tuple[str, ...]) -> None:
+    done = run_cli(*arguments)
+    assert done.returncode == 2
+    assert "Usage: python -m bikesim" in done.stdout + done.stderr
+    assert "bikesim: error" not in done.stdout + done.stderr
