@@ -123,7 +123,9 @@ class TerminalReport:
     def session_stopped(self, index: int, path: Path, error: BaseException) -> None:
         stdout.print(self.results)
         if isinstance(error, KeyboardInterrupt):
-            stderr.print(f"trial {index} interrupted; its file {path} is finished (aborted) and "
+            # str(): empty for Ctrl-C, "terminated by SIGTERM" (session.runner.Terminated).
+            how = str(error) or "interrupted"
+            stderr.print(f"trial {index} {how}; its file {path} is finished (aborted) and "
                          "kept; run the same command again to run it again and go on")
 
     def session_finished(self, folder: Path) -> None:

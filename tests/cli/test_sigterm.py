@@ -32,6 +32,8 @@ def test_sigterm_mid_trial_finishes_it_as_aborted_and_exits_143(tmp_path: Path) 
         process.wait(timeout=60)
     assert process.returncode == 143, log.read_text()
     assert "bikesim: terminated by SIGTERM; finished trial files are kept" in log.read_text()
+    assert (f"trial 1 terminated by SIGTERM; its file {folder / 'trial-001.mcap'} is finished "
+            "(aborted) and kept") in log.read_text()
     assert sorted(p.name for p in folder.iterdir()) == ["session.jsonl", "trial-001.mcap"]
     trial = open_trial(folder / "trial-001.mcap")  # finished: the reader takes it
     assert (trial.summary["outcome"], trial.summary["reason"]) == ("aborted", "terminated by SIGTERM")
