@@ -264,12 +264,16 @@ def _run_distributed(spec: BatchSpec, indices: Sequence[int], client: Any
 def connect(address: str) -> Any:  # a distributed.Client
     """A ``distributed.Client`` of the scheduler at ``address`` whose workers each run one
     thread; a clear error within :data:`DASK_CONNECT_TIMEOUT` when none answers."""
-    import distributed
-
-    Client: Any = distributed.Client  # untyped library: calls go through Any
     if not address.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
         raise InputError("must be a Dask scheduler address such as tcp://HOST:PORT",
                          field="--scheduler", value=address, has_value=True)
+    port = address.rpartition(":")[2]
+    if port.isdigit() and int(port) > 65_535:  # refused at once, not after the connect timeout
+        raise InputError(f"port {port} is out of range 0 to 65535", field="--scheduler",
+                         value=address, has_value=True)
+    import distributed
+
+    Client: Any = distributed.Client  # untyped library: calls go through Any
     try:
         client = Client(address, timeout=f"{DASK_CONNECT_TIMEOUT:g}s")
     except (OSError, TimeoutError) as exc:

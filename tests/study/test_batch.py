@@ -308,6 +308,14 @@ def test_a_scheduler_that_does_not_answer_is_one_line_before_dasks_own_timeout(t
     assert not (tmp_path / "runs").exists()
 
 
+def test_a_scheduler_port_out_of_range_is_refused_before_any_connection(tmp_path: Path) -> None:
+    result = run_cli("batch", DEMO, "--participants", "2", "--scheduler", "tcp://127.0.0.1:70000",
+                     cwd=tmp_path)
+    # Not "no Dask scheduler answers there within 5 s": no connection was tried.
+    assert_one_line_error(result, "--scheduler: 'tcp://127.0.0.1:70000': port 70000 is out of range")
+    assert not (tmp_path / "runs").exists()
+
+
 @pytest.mark.parametrize("content", [b"", b"participant,trial\nP01,1\n"])
 def test_an_empty_or_foreign_file_passed_to_analyze_is_one_line(tmp_path: Path,
                                                                content: bytes) -> None:
