@@ -217,13 +217,16 @@ def run_session(request: SessionRequest, report: SessionReport,
     study = Study(experiment.name, who, experiment.seed, loaded.sha256,
                   tuple(plan.index for plan in plans), tuple(plan.conditions() for plan in plans),
                   resolved_json(loaded.resolved_yaml))
+    # What the operator is told of the set-up waits until every check has passed: a refusal
+    # prints its one line and nothing else.
+    notices: list[str] = []
     with contextlib.ExitStack() as links:
         connection = None
         if request.rig is not None:
             rig, answered = _rig_connection(request, loaded)
             # The rig must answer before anything is written (a silent rig is bad input).
             connection = links.enter_context(rig)
-            report.notice(answered)
+            notices.append(answered)
         view = None
         served, option = ((request.view, "--view") if request.view is not None
                           else (request.console, "--console"))
@@ -234,8 +237,8 @@ def run_session(request: SessionRequest, report: SessionReport,
             view = links.enter_context(ViewServer(served, option,
                                                   renderers=request.view is not None))
             if request.view is not None:
-                report.notice(f"participant's view at {view.url}")
-            report.notice(f"operator's console at {view.console_url}")
+                notices.append(f"participant's view at {view.url}")
+            notices.append(f"operator's console at {view.console_url}")
             from bikesim.session.console import forward_operator_commands
 
             forward_operator_commands(view, control)
@@ -243,29 +246,31 @@ def run_session(request: SessionRequest, report: SessionReport,
         lab = None if experiment.lab is None or not experiment.lab.lsl else links.enter_context(
             contextlib.closing(_lab_outlets(loaded, who)))
         if lab is not None:
-            report.notice("LSL outlets bikesim-events and bikesim-state open")
+            notices.append("LSL outlets bikesim-events and bikesim-state open")
         start = None if loaded.protocol is None else loaded.protocol.start_settings()
         paced = request.realtime or request.pace is not None
         if start is not None and start.go_port is not None and paced:
             # Bound before anything is written: a port in use is bad input.
             links.enter_context(UdpGoTrigger(start.go_port, control.go))
-            report.notice(f"a UDP datagram to port {start.go_port} gives Go")
+            notices.append(f"a UDP datagram to port {start.go_port} gives Go")
         if start is not None and start.rule == "operator_go" and request.realtime:
             if request.rig is None:
                 # The rule holds a participant's traffic (see run_trial's ``held``); the
                 # synthetic rider judges the lag from its first step, so its traffic cannot wait.
-                report.notice("operator_go: the synthetic rider's traffic starts at once; the "
-                              "rule waits for a participant on --rig")
+                notices.append("operator_go: the synthetic rider's traffic starts at once; the "
+                               "rule waits for a participant on --rig")
             else:
-                report.notice("each trial's traffic starts at the operator's Go: Enter on this "
-                              "terminal" + ("" if start.go_port is None else
-                                            f", or a UDP datagram to port {start.go_port}"))
+                notices.append("each trial's traffic starts at the operator's Go: Enter on this "
+                               "terminal" + ("" if start.go_port is None else
+                                             f", or a UDP datagram to port {start.go_port}"))
         live = None if request.live is None else _live_address(request.live)
         if live is not None:
-            report.notice(f"live channels for Foxglove at ws://{live[0]}:{live[1]} while a trial runs")
+            notices.append(f"live channels for Foxglove at ws://{live[0]}:{live[1]} while a trial runs")
         with participant_lock(root):
             # Everything is decided before anything is written: a refusal changes nothing.
             session_plan = prepare_session(root, study, new_session=request.new_session)
+            for notice in notices:
+                report.notice(notice)
             report.planned(session_plan.report(who))
             if not session_plan.to_run:
                 if session_plan.writes:

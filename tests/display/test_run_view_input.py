@@ -38,3 +38,18 @@ def test_a_bad_host_or_a_view_with_no_pace_is_refused(tmp_path: Path) -> None:
         (line,) = result.stderr.strip().splitlines()
         assert expected in line and "--view" in line
         assert not (tmp_path / "runs").exists()
+
+
+def test_a_later_refusal_prints_nothing_of_what_was_set_up_before_it(tmp_path: Path) -> None:
+    """The view binds first; the live server's port, the same one, is then in use. The
+    refusal is the only line: no view address announced for a session that never starts."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    result = run_cli("run", DEMO, "--out", tmp_path / "runs", "--pace", "1",
+                     "--view", f"127.0.0.1:{port}", "--live", f"127.0.0.1:{port}")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().splitlines() == [
+        f"bikesim: error: --live: '127.0.0.1:{port}': cannot listen there: Address already in use"]
+    assert result.stdout == ""
+    assert not (tmp_path / "runs").exists()
