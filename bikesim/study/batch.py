@@ -186,7 +186,9 @@ def _run_planned(spec: BatchSpec, loaded: LoadedExperiment, plan: BatchPlan, wor
             simulated += finished.simulated_time
             if progress is not None:
                 progress(len(finished.rows) + finished.unrun)
-    frames = [pd.read_parquet(_participant_file(spec.out, pid))
+    # One thread, as bikesim.study.analysis.PARQUET_THREADS says why: pyarrow's pool could
+    # abort the process at exit.
+    frames = [pd.read_parquet(_participant_file(spec.out, pid), use_threads=False)
               for pid in participant_ids(spec.participants)]
     combined = pd.concat(frames, ignore_index=True)
     results_path = spec.out / RESULTS_FILE
