@@ -42,6 +42,15 @@ def flat(frame: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def read_parquet(path: Path) -> pd.DataFrame:
+    """A Parquet table read into pandas on the calling thread alone. With pyarrow 23's thread
+    pool, a process that had read one aborted at exit about one time in four on a loaded
+    two-core machine ("terminate called without an active exception", exit code 134 in place
+    of the command's own), after its work was done; bikesim's tables are small enough that
+    threads buy nothing. pyarrow's own errors pass through to the caller."""
+    return pd.read_parquet(path, use_threads=False)
+
+
 def write_table(frame: pd.DataFrame, path: Path, fmt: TableFormat) -> None:
     """Write ``frame`` to a new file at ``path``; an existing file is never replaced."""
     try:

@@ -66,6 +66,7 @@ from statsmodels.tools.sm_exceptions import (
 )
 
 from bikesim.errors import InputError
+from bikesim.review.export import read_parquet
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -161,14 +162,6 @@ def check_results(frame: pd.DataFrame, source: str) -> None:
                              file=source, field="gaps_accepted")
 
 
-PARQUET_THREADS = False
-"""Parquet files are read into pandas on the calling thread alone. With pyarrow 23's thread
-pool, a process that had read one aborted at exit about one time in four on this machine
-("terminate called without an active exception", exit code 134 in place of the command's
-own), after its work was done; the tables bikesim reads are small enough that threads buy
-nothing."""
-
-
 def check_seed(seed: int) -> None:
     """Refuse a ``--seed`` that numpy's generators do not take."""
     if seed < 0:
@@ -191,7 +184,7 @@ def read_results(path: Path) -> pd.DataFrame:
     """Read a results table from the parquet file ``path`` and check it
     (:func:`check_results`); any file that is not one is an :class:`InputError`."""
     try:
-        frame = pd.read_parquet(path, use_threads=PARQUET_THREADS)
+        frame = read_parquet(path)
     except (OSError, ValueError, _ARROW_ERROR) as exc:
         reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise InputError(f"cannot be read as a parquet results table ({reason})",

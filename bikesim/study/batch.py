@@ -45,6 +45,7 @@ from bikesim.errors import BikesimError, InputError
 from bikesim.foundation.outputs import check_output_folder
 from bikesim.protocol.load import LoadedExperiment
 from bikesim.record.session import fsync_folder
+from bikesim.review.export import read_parquet
 from bikesim.riders.population import participant_ids
 from bikesim.session.runner import stop_trials_once
 from bikesim.study.participant import BatchSpec, ParticipantRows, loaded_experiment, run_participant
@@ -186,9 +187,7 @@ def _run_planned(spec: BatchSpec, loaded: LoadedExperiment, plan: BatchPlan, wor
             simulated += finished.simulated_time
             if progress is not None:
                 progress(len(finished.rows) + finished.unrun)
-    # One thread, as bikesim.study.analysis.PARQUET_THREADS says why: pyarrow's pool could
-    # abort the process at exit.
-    frames = [pd.read_parquet(_participant_file(spec.out, pid), use_threads=False)
+    frames = [read_parquet(_participant_file(spec.out, pid))
               for pid in participant_ids(spec.participants)]
     combined = pd.concat(frames, ignore_index=True)
     results_path = spec.out / RESULTS_FILE
