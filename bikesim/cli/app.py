@@ -12,7 +12,7 @@ from __future__ import annotations
 import signal
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 
@@ -25,7 +25,7 @@ from bikesim.cli.vehicle import vehicle_app
 from bikesim.cli.view import view
 from bikesim.foundation.outputs import check_output_folder
 from bikesim.foundation.text import plural
-from bikesim.session.runner import Terminated, stop_once
+from bikesim.session.runner import STOPPING_SIGNALS, Terminated, stop_once
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, cls=OneLineUsageErrors,
                   help="Traffic-crossing experiments on riding simulators, in lockstep with SUMO.")
@@ -113,37 +113,40 @@ app.add_typer(vehicle_app, name="vehicle")
 app.add_typer(rig_app, name="rig")
 
 
-def _by_sigterm(exc: BaseException) -> bool:
-    """Whether ``exc`` comes of a :class:`Terminated`: typer ends every KeyboardInterrupt
-    with exit code 130, raised from it."""
+def _terminated_by(exc: BaseException) -> Terminated | None:
+    """The :class:`Terminated` that ``exc`` comes of, if any: typer ends every
+    KeyboardInterrupt with exit code 130, raised from it."""
     seen: set[int] = set()
     cause: BaseException | None = exc
     while cause is not None and id(cause) not in seen:
         if isinstance(cause, Terminated):
-            return True
+            return cause
         seen.add(id(cause))
         cause = cause.__cause__ or cause.__context__
-    return False
+    return None
 
 
-TERMINATED = "bikesim: terminated by SIGTERM; finished trial files are kept"
+def _exit_terminated(stop: Terminated) -> NoReturn:
+    stderr.print(f"bikesim: {stop}; finished trial files are kept")
+    sys.exit(128 + stop.signum)  # the shell's code for a process ended by that signal
 
 
 def main() -> None:
-    # SIGTERM (a lab PC shutting down, a job scheduler, `timeout`) is taken as Ctrl-C, so that
-    # the running trial's file is finished (aborted) and kept: Python's default would end the
-    # process at once and leave the trial's .partial. The exit code stays SIGTERM's, 128 + 15.
-    signal.signal(signal.SIGTERM, stop_once)
+    # SIGTERM (a lab PC shutting down, a job scheduler, `timeout`) and SIGHUP (the terminal
+    # closed) are taken as Ctrl-C, so that the running trial's file is finished (aborted) and
+    # kept: Python's default would end the process at once and leave the trial's .partial.
+    # The exit code stays the signal's, 128 + its number.
+    for number in STOPPING_SIGNALS:
+        signal.signal(number, stop_once)
     try:
         app()
-    except Terminated:
-        stderr.print(TERMINATED)
-        sys.exit(143)
+    except Terminated as stop:
+        _exit_terminated(stop)
     except KeyboardInterrupt:
         stderr.print("bikesim: interrupted; finished trial files are kept")
         sys.exit(130)
     except SystemExit as exc:
-        if exc.code == 130 and _by_sigterm(exc):
-            stderr.print(TERMINATED)
-            sys.exit(143)
+        by_signal = _terminated_by(exc) if exc.code == 130 else None
+        if by_signal is not None:
+            _exit_terminated(by_signal)
         raise

@@ -12,7 +12,9 @@ What a front end shows is its own business: it is told through :class:`SessionRe
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -149,31 +151,50 @@ class SessionReport(Protocol):
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM (a lab PC shutting down, a job scheduler, ``timeout``), taken as the operator's
-    Ctrl-C: as a KeyboardInterrupt it takes every path that finishes and keeps an interrupted
-    trial's file, unchanged; its text is the aborted trial's reason."""
+    """SIGTERM (a lab PC shutting down, a job scheduler, ``timeout``) or SIGHUP (the terminal
+    closed, an SSH connection dropped), taken as the operator's Ctrl-C: as a KeyboardInterrupt
+    it takes every path that finishes and keeps an interrupted trial's file, unchanged; its
+    text is the aborted trial's reason. ``signum``: the signal's number."""
+
+    def __init__(self, signum: int = signal.SIGTERM) -> None:
+        super().__init__(signum)
+        self.signum = signum
 
     def __str__(self) -> str:
-        return "terminated by SIGTERM"
+        return f"terminated by {signal.Signals(self.signum).name}"
+
+
+#: The signals that stop the running trial as Ctrl-C does.
+STOPPING_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGTERM, signal.SIGHUP)
 
 
 def stop_once(signum: int, frame: FrameType | None) -> None:
-    """A signal handler that stops the running trial as Ctrl-C does (SIGTERM as
-    :class:`Terminated`), once: SIGINT and SIGTERM are ignored from then on, so that a second
-    signal close behind the first cannot cut short the finishing of the trial's file.
-    ``timeout`` sends SIGTERM to the process and then to its process group, and a batch
-    passes its stop on to workers that a terminal's Ctrl-C or the group's SIGTERM reached too."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+    """A signal handler that stops the running trial as Ctrl-C does (SIGTERM and SIGHUP as
+    :class:`Terminated`), once: SIGINT and the :data:`STOPPING_SIGNALS` are ignored from then
+    on, so that a second signal close behind the first cannot cut short the finishing of the
+    trial's file. ``timeout`` sends SIGTERM to the process and then to its process group, and a
+    batch passes its stop on to workers that a terminal's Ctrl-C or the group's SIGTERM reached
+    too. After SIGHUP the terminal is gone, and writing to it would fail: what the session
+    still says goes nowhere, as under ``nohup``."""
+    for number in (signal.SIGINT, *STOPPING_SIGNALS):
+        signal.signal(number, signal.SIG_IGN)
+    if signum == signal.SIGHUP:
+        with open(os.devnull, "wb") as nowhere:
+            for fd in (1, 2):
+                # A terminal (a character device): isatty() itself fails on one hung up.
+                with contextlib.suppress(OSError):
+                    if stat.S_ISCHR(os.fstat(fd).st_mode):
+                        os.dup2(nowhere.fileno(), fd)
+    raise Terminated(signum) if signum in STOPPING_SIGNALS else KeyboardInterrupt
 
 
 def stop_trials_once() -> None:
-    """A batch worker's initializer: SIGTERM, and SIGINT unless it is ignored (a background
-    job's), go to :func:`stop_once`. It lives here rather than beside the batch because a
-    worker imports it, and the batch's module imports pandas and pyarrow, which workers
-    do without."""
-    signal.signal(signal.SIGTERM, stop_once)
+    """A batch worker's initializer: the :data:`STOPPING_SIGNALS`, and SIGINT unless it is
+    ignored (a background job's), go to :func:`stop_once`. It lives here rather than beside
+    the batch because a worker imports it, and the batch's module imports pandas and pyarrow,
+    which workers do without."""
+    for number in STOPPING_SIGNALS:
+        signal.signal(number, stop_once)
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, stop_once)
 

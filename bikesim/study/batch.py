@@ -47,7 +47,7 @@ from bikesim.protocol.load import LoadedExperiment
 from bikesim.record.session import fsync_folder
 from bikesim.review.export import read_parquet
 from bikesim.riders.population import participant_ids
-from bikesim.session.runner import stop_trials_once
+from bikesim.session.runner import Terminated, stop_trials_once
 from bikesim.study.participant import BatchSpec, ParticipantRows, loaded_experiment, run_participant
 
 PARTICIPANTS_FOLDER = "participants"
@@ -229,10 +229,11 @@ def _stop_workers(pool: ProcessPoolExecutor, cause: BaseException) -> None:
     processes = list(pool._processes.values())  # no public way to reach them before Python 3.14
     pool.shutdown(wait=False, cancel_futures=True)
     # A terminal's Ctrl-C reaches the workers (they are in its process group); a SIGTERM sent
-    # to this process alone does not. What stopped this process is passed on, SIGINT as SIGINT
-    # and anything else as SIGTERM, so that the workers' aborted trials give its reason; a
+    # to this process alone does not. What stopped this process is passed on (SIGINT, SIGTERM
+    # or SIGHUP; a failure as SIGTERM), so that the workers' aborted trials give its reason; a
     # worker the first signal reached ignores the second.
-    sent = signal.SIGINT if type(cause) is KeyboardInterrupt else signal.SIGTERM
+    sent = (signal.SIGINT if type(cause) is KeyboardInterrupt
+            else cause.signum if isinstance(cause, Terminated) else signal.SIGTERM)
     for process in processes:
         if process.exitcode is None and process.pid is not None:
             with contextlib.suppress(ProcessLookupError):

@@ -1,6 +1,7 @@
-"""SIGTERM (a lab PC shutting down, a job scheduler, ``timeout``) stops ``bikesim`` as Ctrl-C
-does, with real processes, real SUMO and real MCAP files: the running trial's file is
-finished as aborted and kept, and a batch's worker processes end with it."""
+"""SIGTERM (a lab PC shutting down, a job scheduler, ``timeout``) and SIGHUP (the terminal
+closed) stop ``bikesim`` as Ctrl-C does, with real processes, real SUMO and real MCAP files:
+the running trial's file is finished as aborted and kept, and a batch's worker processes end
+with it."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 
 from bikesim.review import open_trial
@@ -19,7 +21,10 @@ from tests.cli.test_run_resume import session_log, start_paced, wait_for
 from tests.conftest import DEMO, ROOT, TWO_LANE_STREET
 
 
-def test_sigterm_mid_trial_finishes_it_as_aborted_and_exits_143(tmp_path: Path) -> None:
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_a_stopping_signal_mid_trial_finishes_it_as_aborted(tmp_path: Path,
+                                                           stop: signal.Signals) -> None:
+    """SIGTERM (shut-down, scheduler, `timeout`) and SIGHUP (terminal closed) alike."""
     out, log = tmp_path / "runs", tmp_path / "terminated.log"
     folder = out / "demo" / "P01"
     process = start_paced(DEMO, out, log, pace=1.0)
@@ -27,19 +32,53 @@ def test_sigterm_mid_trial_finishes_it_as_aborted_and_exits_143(tmp_path: Path) 
         wait_for(lambda: "trial 1/3" in log.read_text()
                  and (folder / "trial-001.mcap.partial").exists(), process, log)
         time.sleep(1.0)  # well inside the trial, which runs for seconds at pace 1
-        process.send_signal(signal.SIGTERM)
+        process.send_signal(stop)
     finally:
         process.wait(timeout=60)
-    assert process.returncode == 143, log.read_text()
-    assert "bikesim: terminated by SIGTERM; finished trial files are kept" in log.read_text()
-    assert (f"trial 1 terminated by SIGTERM; its file {folder / 'trial-001.mcap'} is finished "
+    reason = f"terminated by {stop.name}"
+    assert process.returncode == 128 + stop, log.read_text()
+    assert f"bikesim: {reason}; finished trial files are kept" in log.read_text()
+    assert (f"trial 1 {reason}; its file {folder / 'trial-001.mcap'} is finished "
             "(aborted) and kept") in log.read_text()
     assert sorted(p.name for p in folder.iterdir()) == ["session.jsonl", "trial-001.mcap"]
     trial = open_trial(folder / "trial-001.mcap")  # finished: the reader takes it
-    assert (trial.summary["outcome"], trial.summary["reason"]) == ("aborted", "terminated by SIGTERM")
+    assert (trial.summary["outcome"], trial.summary["reason"]) == ("aborted", reason)
     last = session_log(folder)[-1]
     assert (last["event"], last["trial"], last["outcome"], last["reason"]) == (
-        "trial_end", 1, "aborted", "terminated by SIGTERM")
+        "trial_end", 1, "aborted", reason)
+
+
+def test_sighup_from_a_closed_terminal_still_finishes_the_trial_and_its_log(tmp_path: Path
+                                                                         ) -> None:
+    """After SIGHUP the run's terminal is gone (its other end closed, so every write fails):
+    what the run would still say must not stop it keeping the trial and its log."""
+    out = tmp_path / "runs"
+    folder = out / "demo" / "P01"
+    controller, terminal = os.openpty()
+    os.set_blocking(controller, False)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "bikesim", "run", str(DEMO), "--out", str(out), "--pace", "1"],
+        cwd=ROOT, stdout=terminal, stderr=terminal, start_new_session=True)
+    os.close(terminal)
+    try:
+        deadline = time.monotonic() + 60
+        while not (folder / "trial-001.mcap.partial").exists():
+            assert process.poll() is None and time.monotonic() < deadline
+            with contextlib.suppress(OSError):  # keep the terminal from filling up
+                os.read(controller, 65536)
+            time.sleep(0.01)
+        time.sleep(1.0)
+        # The terminal hangs up: SIGHUP, and from then on every write to it fails.
+        process.send_signal(signal.SIGHUP)
+        os.close(controller)
+        process.wait(timeout=60)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 128 + signal.SIGHUP
+    assert sorted(p.name for p in folder.iterdir()) == ["session.jsonl", "trial-001.mcap"]
+    assert open_trial(folder / "trial-001.mcap").summary["reason"] == "terminated by SIGHUP"
+    assert session_log(folder)[-1]["reason"] == "terminated by SIGHUP"
 
 
 def long_participants(folder: Path) -> Path:
