@@ -45,7 +45,7 @@ from bikesim.foundation.streams import StreamDesign
 from bikesim.foundation.text import plural
 from bikesim.record.channels import TRIAL_SUMMARY, ChannelSpec
 from bikesim.record.mcap import TrialWriter, require_file
-from bikesim.record.session import fsync_folder, move_without_overwriting
+from bikesim.record.session import fsync_folder, move_without_overwriting, participant_lock
 
 PARTIAL_SUFFIX = ".partial"
 MAGIC = b"\x89MCAP0\r\n"
@@ -131,6 +131,14 @@ def recover(partial: Path, out: Path | None = None) -> Recovered:
             raise InputError("is not a .partial trial file; name the output with --out",
                              file=partial)
         out = partial.with_name(partial.name.removesuffix(PARTIAL_SUFFIX))
+    # A run holds its participant's folder while it writes there: a .partial it is still
+    # writing is no crash's, and a file recovered from it would take the trial's own name.
+    with participant_lock(partial.parent):
+        return _recover(partial, out)
+
+
+def _recover(partial: Path, out: Path) -> Recovered:
+    """:func:`recover`, its participant's folder held."""
     if out.exists():
         raise InputError("already exists; bikesim never replaces a trial file", file=out)
     check_output_file(out, "--out")
@@ -153,38 +161,46 @@ def recover(partial: Path, out: Path | None = None) -> Recovered:
                          "copied")
     reason = (f"recovered from {partial.name}: the trial stopped without finishing; "
               f"records up to {last_ns / 1e9:.3f} s were on disk")
-    # Not <out>.partial: that may be the very file being recovered.
-    with TrialWriter(out, out.with_name(out.name + ".recovering")) as writer:
-        handles: dict[int, Any] = {}
-        for channel_id, channel in channels.items():
-            if channel.topic == TRIAL_SUMMARY.topic and not recorded:
-                continue
-            schema = schemas[channel.schema_id]
-            handles[channel_id] = writer.add_channel(ChannelSpec(
-                channel.topic, schema.name, orjson.loads(schema.data)))
-        for name, values in metadata.items():
-            if name != "trial":
-                writer.add_metadata(name, values)
-        for attachment in (r for r in records if isinstance(r, Attachment)):
-            writer.add_attachment(attachment.name, attachment.media_type, attachment.data,
-                                  attachment.log_time)
-        events = []
-        for message in messages:
-            if message.channel_id not in handles:
-                continue
-            writer.write_encoded(handles[message.channel_id], message.log_time, message.data)
-            if channels[message.channel_id].topic == "/trial/events":
-                events.append(orjson.loads(message.data))
-        if recorded:
-            # The trial's own summary and outcome, written before the file was cut off.
-            writer.add_metadata("trial", {**metadata["trial"], "recovered_from": partial.name})
-        else:
-            summary_channel = writer.add_channel(TRIAL_SUMMARY)
-            designs = _designs(metadata["trial_start"])
-            summary = compute_measures(events, designs, "aborted", reason, last_ns / 1e9)
-            writer.write(summary_channel, last_ns, summary)
-            writer.add_metadata("trial", {**metadata["trial_start"], "outcome": "aborted",
-                                          "reason": reason, "recovered_from": partial.name})
+    # Not <out>.partial: that may be the very file being recovered. A recovery that fails
+    # removes its working file (the .partial it reads stays as it was).
+    working = out.with_name(f"{out.name}.recovering")
+    if working.exists():  # a recovery killed before it could: the lock says none runs now
+        working.unlink()
+    try:
+        with TrialWriter(out, working) as writer:
+            handles: dict[int, Any] = {}
+            for channel_id, channel in channels.items():
+                if channel.topic == TRIAL_SUMMARY.topic and not recorded:
+                    continue
+                schema = schemas[channel.schema_id]
+                handles[channel_id] = writer.add_channel(ChannelSpec(
+                    channel.topic, schema.name, orjson.loads(schema.data)))
+            for name, values in metadata.items():
+                if name != "trial":
+                    writer.add_metadata(name, values)
+            for attachment in (r for r in records if isinstance(r, Attachment)):
+                writer.add_attachment(attachment.name, attachment.media_type, attachment.data,
+                                      attachment.log_time)
+            events = []
+            for message in messages:
+                if message.channel_id not in handles:
+                    continue
+                writer.write_encoded(handles[message.channel_id], message.log_time, message.data)
+                if channels[message.channel_id].topic == "/trial/events":
+                    events.append(orjson.loads(message.data))
+            if recorded:
+                # The trial's own summary and outcome, written before the file was cut off.
+                writer.add_metadata("trial", {**metadata["trial"], "recovered_from": partial.name})
+            else:
+                summary_channel = writer.add_channel(TRIAL_SUMMARY)
+                designs = _designs(metadata["trial_start"])
+                summary = compute_measures(events, designs, "aborted", reason, last_ns / 1e9)
+                writer.write(summary_channel, last_ns, summary)
+                writer.add_metadata("trial", {**metadata["trial_start"], "outcome": "aborted",
+                                              "reason": reason, "recovered_from": partial.name})
+    except BaseException:
+        working.unlink(missing_ok=True)
+        raise
     return Recovered(out, len(messages), last_ns / 1e9, damage,
                      metadata["trial"]["outcome"] if recorded else "aborted",
                      "recorded" if recorded else "aborted")

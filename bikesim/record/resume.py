@@ -42,8 +42,7 @@ import hashlib
 import os
 import re
 import sys
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -565,32 +564,6 @@ def start_session(plan: SessionPlan, study: Study) -> SessionLog:
         elif decision.moves:
             log.append("files_kept", trial=decision.index, kept=decision.kept)
     return log
-
-
-@contextmanager
-def participant_lock(root: Path) -> Iterator[None]:
-    """Hold the participant's folder for one run: a second ``bikesim run`` of the same
-    participant at the same time would write the same trials. The lock goes with the
-    process, so a killed run never leaves it behind."""
-    if sys.platform == "win32":
-        yield
-        return
-    import fcntl
-
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create the output folder ({exc.strerror})", file=root) from None
-    fd = os.open(root, os.O_RDONLY)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise InputError("another bikesim run is running this participant's trials; wait "
-                             "for it to end", file=root) from None
-        yield
-    finally:
-        os.close(fd)
 
 
 def resolved_json(resolved_yaml: str) -> dict[str, Any] | None:

@@ -10,6 +10,9 @@ to be run again (see :mod:`bikesim.record.resume`).
 from __future__ import annotations
 
 import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -17,7 +20,7 @@ from typing import Any
 
 import orjson
 
-from bikesim.errors import BikesimError
+from bikesim.errors import BikesimError, InputError
 
 
 def fsync_folder(folder: Path) -> None:
@@ -108,3 +111,29 @@ def read_session_log(path: Path) -> SessionRecords:
         else:
             damaged.append(number)
     return SessionRecords(tuple(records), tuple(damaged))
+
+
+@contextmanager
+def participant_lock(root: Path) -> Iterator[None]:
+    """Hold the participant's folder for one run: a second ``bikesim run`` of the same
+    participant at the same time would write the same trials. The lock goes with the
+    process, so a killed run never leaves it behind."""
+    if sys.platform == "win32":
+        yield
+        return
+    import fcntl
+
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the output folder ({exc.strerror})", file=root) from None
+    fd = os.open(root, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError("another bikesim run is running this participant's trials; wait "
+                             "for it to end", file=root) from None
+        yield
+    finally:
+        os.close(fd)

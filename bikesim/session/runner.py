@@ -211,16 +211,11 @@ def run_session(request: SessionRequest, report: SessionReport,
 
     Raises :class:`InputError` for bad options or input before anything is written, and
     :class:`BikesimError` when a trial is aborted (after its file is finished and kept); a
-    KeyboardInterrupt (Ctrl-C, or SIGTERM as :class:`Terminated`) during a trial is passed on
+    KeyboardInterrupt (Ctrl-C, or SIGTERM or SIGHUP as :class:`Terminated`) during a trial is passed on
     once its file is finished."""
     from bikesim.protocol.load import load_experiment
-    from bikesim.record.resume import (
-        Study,
-        participant_lock,
-        prepare_session,
-        resolved_json,
-        start_session,
-    )
+    from bikesim.record.resume import Study, prepare_session, resolved_json, start_session
+    from bikesim.record.session import participant_lock
     from bikesim.session.control import SessionControl, UdpGoTrigger
     from bikesim.session.rest import Rest, practice_skips
     from bikesim.session.trial import warm_up

@@ -313,3 +313,42 @@ def test_a_partial_closed_on_an_error_before_its_summary_is_recovered_as_aborted
                                "aborted. The file was closed without its trial summary; no message "
                                "is lost.")
     assert read_trial(done.path).topic("/trial/summary")[0][1]["outcome"] == "aborted"
+
+
+def test_a_recovery_killed_midway_does_not_stand_in_the_way_of_the_next(tmp_path: Path) -> None:
+    """What a killed ``bikesim recover`` leaves (its working file, half written) is taken
+    for no trial: the next recovery of the same .partial replaces it and succeeds."""
+    rng = random.Random(11)
+    with pytest.raises(RuntimeError), TrialWriter(tmp_path / "trial-001.mcap") as writer:
+        writer.add_metadata("trial_start", {"trial_index": "1", "designs": "[]"})
+        write_states(writer, writer.add_channel(BIKE_STATE), 0, 50, rng)
+        raise RuntimeError("the loop failed")
+    partial = tmp_path / "trial-001.mcap.partial"
+    (tmp_path / "trial-001.mcap.recovering").write_bytes(b"half a file")
+    done = run_cli("recover", partial)
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["trial-001.mcap", "trial-001.mcap.partial"]
+    assert len(read_trial(tmp_path / "trial-001.mcap").topic("/bike/state")) == 50
+
+
+def test_a_partial_a_run_is_still_writing_is_not_recovered(tmp_path: Path) -> None:
+    """Recovering the trial a run is riding would give the trial's own name to a copy cut
+    off mid-trial, and the participant would then ride a trial they finished once more."""
+    from tests.cli.test_run_resume import start_paced, wait_for
+
+    out, log = tmp_path / "runs", tmp_path / "run.log"
+    folder = out / "demo" / "P01"
+    partial = folder / "trial-001.mcap.partial"
+    process = start_paced(ROOT / "experiments" / "demo.yaml", out, log, pace=1.0)
+    try:
+        wait_for(partial.exists, process, log)
+        refused = run_cli("recover", partial)
+        assert process.poll() is None, "the run must still be writing the trial"
+    finally:
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=60)
+    assert refused.returncode == 2 and refused.stdout == ""
+    assert refused.stderr == (f"bikesim: error: {folder}: another bikesim run is running this "
+                              "participant's trials; wait for it to end\n")
+    assert sorted(p.name for p in folder.iterdir()) == ["session.jsonl", "trial-001.mcap"]
+    assert "recovered_from" not in read_trial(folder / "trial-001.mcap").metadata["trial"]
