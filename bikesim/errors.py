@@ -7,6 +7,7 @@ failure while running.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +74,32 @@ class SumoAlreadyRunningError(SumoError):
 
 class TrialFileError(InputError):
     """A trial file that cannot be read: not MCAP, truncated, or not bikesim's."""
+
+
+class WriteError(BikesimError):
+    """A file bikesim writes that the system will not take: the disk full, the folder
+    made read-only or removed while a run writes there."""
+
+    @classmethod
+    def of(cls, path: Path, exc: BaseException, kept: str = "") -> WriteError:
+        """``path`` could not be written because of ``exc``; ``kept``: what is left, and
+        what to do (appended after a semicolon)."""
+        if isinstance(exc, OSError) and exc.strerror:
+            why = exc.strerror
+        elif "I/O error" in str(exc):
+            # The Foxglove SDK's MCAP writer does not pass the system's reason on.
+            why = "the system refused a write"
+        else:
+            why = str(exc)
+        try:
+            folder = path.parent
+            while not folder.exists() and folder != folder.parent:
+                folder = folder.parent
+            if os.statvfs(folder).f_bavail == 0:
+                why = "the disk is full"
+        except OSError:
+            pass
+        return cls(f"{path}: cannot write it: {why}" + (f"; {kept}" if kept else ""))
 
 
 def _short_repr(value: Any, limit: int = 60) -> str:

@@ -11,10 +11,11 @@ Python reader with CRC validation.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -25,7 +26,7 @@ import orjson
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from mcap.reader import make_reader
 
-from bikesim.errors import BikesimError, TrialFileError
+from bikesim.errors import BikesimError, TrialFileError, WriteError
 from bikesim.record.channels import ChannelSpec
 
 PROFILE = "bikesim"
@@ -141,14 +142,19 @@ class TrialWriter:
         self._writer: Any = None
         self._channels: list[Any] = []
         self._fsync: _BackgroundFsync | None = None
+        self._failure: WriteError | None = None
+        self._failed_by: BaseException | None = None  # what made the first write fail
         self.finished = False
 
     def __enter__(self) -> TrialWriter:
         self.final_path.parent.mkdir(parents=True, exist_ok=True)
         options = MCAPWriteOptions(compression=MCAPCompression.Lz4, profile=PROFILE,
                                    chunk_size=CHUNK_SIZE)
-        self._writer = foxglove.open_mcap(self.partial, context=self._context,
-                                          writer_options=options)
+        try:
+            self._writer = foxglove.open_mcap(self.partial, context=self._context,
+                                              writer_options=options)
+        except (OSError, RuntimeError) as exc:  # the SDK's errors are RuntimeErrors
+            raise WriteError.of(self.partial, exc) from None
         self._fsync = _BackgroundFsync(self.partial)
         if self._live is not None:
             host, port = self._live
@@ -189,40 +195,84 @@ class TrialWriter:
         channel(data, stamp_ns)
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
-        self._writer.write_metadata(name, values)
+        self._call(self._writer.write_metadata, name, values)
 
     def add_attachment(self, name: str, media_type: str, data: bytes, stamp_ns: int) -> None:
-        self._writer.attach(log_time=stamp_ns, create_time=stamp_ns, name=name,
-                            media_type=media_type, data=data)
+        self._call(lambda: self._writer.attach(log_time=stamp_ns, create_time=stamp_ns,
+                                               name=name, media_type=media_type, data=data))
 
     def checkpoint(self) -> None:
         """Close the open chunk, hand it to the OS and have it fsynced in the background."""
         assert self._fsync is not None
-        self._writer.flush()
+        self._call(self._writer.flush)
         self._fsync.request()
+
+    def _call(self, write: Callable[..., Any], *args: Any) -> None:
+        """One call of the MCAP writer that reaches the disk. The first that fails (the disk
+        full, the folder removed) is a :class:`WriteError`, which every later call raises
+        again: the SDK's writer takes nothing more after a failed write. A message's own log
+        call does not raise (the SDK prints its failure, and the next checkpoint's flush
+        fails), so the writer is closed at once: what the trial still logs then reaches no
+        file, and quietly."""
+        if self._failure is not None:
+            raise self._failure
+        try:
+            write(*args)
+        except (OSError, RuntimeError) as exc:
+            self._failure, self._failed_by = WriteError.of(self.partial, exc), exc
+            with contextlib.suppress(OSError, RuntimeError):  # it fails as it did: no matter
+                self._writer.close()
+            raise self._failure from None
 
     def finish(self, *, complete: bool = True) -> Path:
         """Write the summary section and fsync; a ``complete`` trial is renamed to its final
-        name, never over an existing file. Returns where the file is."""
+        name, never over an existing file. Returns where the file is. A file that cannot be
+        written to its end is a :class:`WriteError` (after the writer is closed all the same)."""
         assert self._fsync is not None
         for channel in self._channels:
             channel.close()
         if self._server is not None:
             self._server.stop()
             self._server = None
-        self._writer.close()
-        self._fsync.drain()
-        _fsync_path(self.partial)
+        failure = self._failed_by
+        try:
+            self._writer.close()
+            self._fsync.drain()
+            _fsync_path(self.partial)
+        except (OSError, RuntimeError) as exc:
+            failure = failure or exc
         self.finished = True
+        if failure is not None:
+            raise WriteError.of(self.partial, failure, self._kept()) from None
         if not complete:
             return self.partial
+        try:
+            self._rename_finished()
+        except OSError as exc:  # the folder made read-only, or removed
+            raise WriteError.of(self.final_path, exc,
+                                f"the finished trial is kept as {self.partial}") from None
+        return self.final_path
+
+    def _kept(self) -> str:
+        """What is left of a file that could not be written: an empty one is removed."""
+        try:
+            if self.partial.stat().st_size > 0:
+                return "what reached the disk before is kept in it, for bikesim recover"
+            self.partial.unlink()
+            return "nothing of it reached the disk, and the empty file is removed"
+        except FileNotFoundError:
+            return "its folder was removed while it was written, and the file with it"
+        except OSError:
+            return "what reached the disk before is kept in it, for bikesim recover"
+
+    def _rename_finished(self) -> None:
         # link() fails if the final name exists, so a trial file is never replaced.
         try:
             os.link(self.partial, self.final_path)
         except FileExistsError:
             raise BikesimError(f"{self.final_path} already exists; this trial is kept as "
                                f"{self.partial}") from None
-        except OSError:  # a file system without hard links
+        except OSError:  # a file system without hard links (or a folder that now refuses)
             if self.final_path.exists():
                 raise BikesimError(f"{self.final_path} already exists; this trial is kept as "
                                    f"{self.partial}") from None
@@ -230,7 +280,6 @@ class TrialWriter:
         else:
             os.unlink(self.partial)
         _fsync_path(self.final_path.parent)
-        return self.final_path
 
 
 @dataclass

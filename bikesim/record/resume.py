@@ -497,6 +497,10 @@ def prepare_session(root: Path, study: Study, *, new_session: bool = False) -> S
     hint = (f"pass --new-session to start session {latest + 1} in "
             f"{session_folder(root, latest + 1)}, or another --out")
     if start is None:
+        if not any(_TRIAL_FILE.fullmatch(p.name) for p in folder.iterdir()):
+            # A log whose first record was cut short (the disk full, the power cut) and no
+            # trial: the session never began. It begins now, after the damaged line.
+            return SessionPlan(root, latest, "new", fresh, earlier=earlier)
         raise InputError(f"holds trial files but no session_start record in {LOG_NAME}, so "
                          f"bikesim cannot tell which plan they belong to; {hint}", file=folder)
     recorded = start.get("plan_sha256")

@@ -9,6 +9,7 @@ to be run again (see :mod:`bikesim.record.resume`).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from collections.abc import Iterator
@@ -20,7 +21,7 @@ from typing import Any
 
 import orjson
 
-from bikesim.errors import BikesimError, InputError
+from bikesim.errors import BikesimError, InputError, WriteError
 
 
 def fsync_folder(folder: Path) -> None:
@@ -44,21 +45,36 @@ class SessionLog:
         self.path = path
 
     def append(self, event: str, **fields: Any) -> dict[str, Any]:
-        """Append one record and fsync it before returning; returns the record."""
+        """Append one record and fsync it before returning; returns the record. A record
+        the disk does not take (full, read-only, the folder gone) is a :class:`WriteError`,
+        and the log is left as it was before it."""
         record = {"event": event, "wall_time": datetime.now(UTC).isoformat(), **fields}
         line = orjson.dumps(record) + b"\n"
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         created = not self.path.exists()
-        with open(self.path, "ab") as stream:
-            # A power cut can leave the last line cut short; start on a line of our own
-            # so that every record written after it still reads as JSON.
-            if not created and stream.tell() > 0 and not _ends_with_newline(self.path):
-                line = b"\n" + line
-            stream.write(line)
-            stream.flush()
-            os.fsync(stream.fileno())
-        if created:
-            fsync_folder(self.path.parent)
+        size = 0
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with open(self.path, "ab", buffering=0) as stream:  # nothing left in a buffer
+                size = stream.tell()
+                # A power cut can leave the last line cut short; start on a line of our own
+                # so that every record written after it still reads as JSON.
+                if not created and size > 0 and not _ends_with_newline(self.path):
+                    line = b"\n" + line
+                try:
+                    unwritten = memoryview(line)
+                    while unwritten:
+                        unwritten = unwritten[stream.write(unwritten):]
+                    os.fsync(stream.fileno())
+                except OSError:
+                    with contextlib.suppress(OSError):
+                        stream.truncate(size)  # no half record of ours
+                    raise
+            if created:
+                fsync_folder(self.path.parent)
+        except OSError as exc:
+            if created and size == 0:
+                self.path.unlink(missing_ok=True)
+            raise WriteError.of(self.path, exc, f"the {event} record is not logged") from None
         return record
 
 

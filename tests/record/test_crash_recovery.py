@@ -8,11 +8,13 @@ import itertools
 import os
 import random
 import re
+import resource
 import shutil
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -352,3 +354,38 @@ def test_a_partial_a_run_is_still_writing_is_not_recovered(tmp_path: Path) -> No
                               "participant's trials; wait for it to end\n")
     assert sorted(p.name for p in folder.iterdir()) == ["session.jsonl", "trial-001.mcap"]
     assert "recovered_from" not in read_trial(folder / "trial-001.mcap").metadata["trial"]
+
+
+def limit_file_size(limit: int) -> Callable[[], None]:
+    """A child's set-up: no file it writes grows past ``limit`` bytes, as under a quota or
+    on a full disk (a write past it fails with EFBIG rather than ending the process)."""
+    def set_limit() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return set_limit
+
+
+def test_a_trial_file_the_disk_stops_taking_ends_the_run_in_one_line_and_is_recoverable(
+        tmp_path: Path) -> None:
+    out = tmp_path / "runs"
+    folder = out / "demo" / "P01"
+    partial = folder / "trial-001.mcap.partial"
+    run = [sys.executable, "-m", "bikesim", "run", str(ROOT / "experiments" / "demo.yaml"),
+           "--out", str(out)]
+    stopped = subprocess.run(run, cwd=ROOT, capture_output=True, text=True,
+                             preexec_fn=limit_file_size(200_000))
+    assert stopped.returncode == 1
+    assert stopped.stderr.splitlines()[-1] == (
+        f"bikesim: error: {partial}: cannot write it: the system refused a write; what reached "
+        "the disk before is kept in it, for bikesim recover"), stopped.stderr
+    # Before it, at most the SDK's own line with the system's reason, once.
+    assert len(stopped.stderr.splitlines()) <= 3 and "Traceback" not in stopped.stderr
+    assert sorted(p.name for p in folder.iterdir()) == ["session.jsonl", partial.name]
+    recovered = recover(partial)
+    assert recovered.outcome == "aborted" and recovered.messages > 0
+    # With room again, the same command goes on: the trial is ridden again from its start.
+    os.unlink(recovered.path)
+    resumed = subprocess.run(run, cwd=ROOT, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "trial 1: in flight when the previous run stopped" in resumed.stdout + resumed.stderr
+    assert (folder / "trial-001.mcap").is_file()

@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import hashlib
 import os
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
 import orjson
 import pytest
 
-from bikesim.errors import BikesimError, InputError
+from bikesim.errors import BikesimError, InputError, WriteError
 from bikesim.record.resume import (
     SessionPlan,
     Study,
@@ -250,6 +252,50 @@ def test_a_folder_with_trials_but_no_session_start_is_refused(tmp_path: Path) ->
     (tmp_path / "trial-001.mcap").write_bytes(b"x")
     with pytest.raises(InputError, match=r"no session_start record in session\.jsonl"):
         prepare_session(tmp_path, study())
+
+
+def test_a_log_cut_short_in_its_first_record_with_no_trial_begins_the_session(tmp_path: Path
+                                                                            ) -> None:
+    """The disk filled (or the power failed) while ``session_start`` was written: no trial
+    ran, so the session begins now, its first record on a line after the damaged one."""
+    (tmp_path / "session.jsonl").write_bytes(b'{"event":"session_start","wall_ti')
+    plan = prepare_session(tmp_path, study())
+    assert (plan.kind, plan.number, plan.to_run) == ("new", 1, (1, 2, 3))
+    start_session(plan, study())
+    read = read_session_log(tmp_path / "session.jsonl")
+    assert [r["event"] for r in read.records] == ["session_start"]
+    assert read.damaged_lines == (1,)
+
+
+def test_a_record_the_disk_does_not_take_is_one_error_naming_the_log() -> None:
+    """``/dev/full`` answers every write with ENOSPC, as a full disk does."""
+    with pytest.raises(WriteError) as refused:
+        SessionLog(Path("/dev/full")).append("trial_end", trial=1)
+    assert str(refused.value) == ("/dev/full: cannot write it: No space left on device; the "
+                                  "trial_end record is not logged")
+
+
+def test_a_record_cut_short_by_the_disk_is_taken_back(tmp_path: Path) -> None:
+    """A file-size limit a few bytes past the log's end (as a quota): the record's first
+    bytes are written, the rest refused, and the log must end where it ended before."""
+    path = tmp_path / "session.jsonl"
+    SessionLog(path).append("session_start", seed=1)
+    before = path.read_bytes()
+    script = (
+        "import resource, signal, sys\n"
+        "from pathlib import Path\n"
+        "from bikesim.errors import WriteError\n"
+        "from bikesim.record.session import SessionLog\n"
+        "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG, not death, past the limit\n"
+        f"resource.setrlimit(resource.RLIMIT_FSIZE, ({len(before) + 10}, {len(before) + 10}))\n"
+        "try:\n"
+        f"    SessionLog(Path({str(path)!r})).append('trial_start', trial=1)\n"
+        "except WriteError as exc:\n"
+        "    print(exc)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          check=True)
+    assert done.stdout == f"{path}: cannot write it: File too large; the trial_start record is not logged\n"
+    assert path.read_bytes() == before
 
 
 def test_a_write_cut_short_is_skipped_and_the_next_record_starts_its_own_line(tmp_path: Path) -> None:
