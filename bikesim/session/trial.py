@@ -257,6 +257,10 @@ def _trial_metadata(loaded: LoadedExperiment, plan: TrialPlan, participant: str,
         "participant": participant,
         "participant_index": str(loaded.participant_index(participant)),
         "participant_group": experiment.participant(participant).group or "",
+        # The vehicle ridden: the protocol's bicycle_by_participant rules may choose one
+        # other than the resolved experiment's own bicycle section names.
+        **({"vehicle": orjson.dumps(loaded.vehicle_for(participant).describe()).decode()}
+           if loaded.participant_vehicles else {}),
         "trial_index": str(plan.index),
         "seed": orjson.dumps(seed).decode(),
         "conditions": orjson.dumps(plan.conditions()).decode(),

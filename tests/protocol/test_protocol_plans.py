@@ -8,6 +8,7 @@ the one-lane street (lane ``near_1``, 30 km/h).
 from __future__ import annotations
 
 import itertools
+import json
 import textwrap
 from collections import Counter
 from pathlib import Path
@@ -17,6 +18,8 @@ import pytest
 
 from bikesim.protocol.design import latin_square
 from bikesim.protocol.load import LoadedExperiment, load_experiment
+from bikesim.record.mcap import read_trial
+from bikesim.session.trial import run_trial
 from bikesim.vehicles.longitudinal import PRESETS
 from bikesim.vehicles.whipple import PRESETS as WHIPPLE_PRESETS
 from tests.conftest import DEMO, ROOT
@@ -308,6 +311,21 @@ def test_a_rule_chooses_the_leaning_bicycles_whipple_preset_too(tmp_path: Path) 
     assert child.lateral == WHIPPLE_PRESETS["Meijaard2007Scaled20in"].with_overrides(w=0.9)
     assert teen.lateral == loaded.lateral == WHIPPLE_PRESETS["Meijaard2007Scaled24in"].with_overrides(w=0.9)
     assert loaded.for_participant("P01").lateral == child.lateral
+
+
+def test_a_trial_file_names_the_bicycle_a_rule_chose(tmp_path: Path) -> None:
+    """The resolved experiment in the file keeps its own bicycle section; the trial's
+    metadata says which bicycle this participant rode."""
+    protocol = RULES.replace("preset: Hank20in}", "preset: Hank20in, lateral_preset: Meijaard2007Scaled20in}")
+    participants = "[{id: P01, age: 9, height: 1.3, mass: 30.0}]"
+    loaded = load(tmp_path, experiment_text(protocol, participants=participants,
+                                            bicycle=", lateral: {}"))
+    mine = loaded.for_participant("P01")
+    result = run_trial(mine, mine.trials_for("P01")[0], "P01", tmp_path / "trial-001.mcap")
+    assert result.error is None
+    vehicle = json.loads(read_trial(tmp_path / "trial-001.mcap").metadata["trial_start"]["vehicle"])
+    assert vehicle == {"preset": "Hank20in", "rule": 0, "lateral_preset": "Meijaard2007Scaled20in",
+                       "rider_mass": 30.0, "rider_mass_from": "participant"}
 
 
 def test_a_plan_hash_ignores_participants_added_at_the_end_but_not_a_changed_stream(tmp_path: Path) -> None:
