@@ -15,7 +15,10 @@ import contextlib
 import os
 import signal
 import stat
-from collections.abc import Sequence
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -185,7 +188,31 @@ def stop_once(signum: int, frame: FrameType | None) -> None:
                 with contextlib.suppress(OSError):
                     if stat.S_ISCHR(os.fstat(fd).st_mode):
                         os.dup2(nowhere.fileno(), fd)
-    raise Terminated(signum) if signum in STOPPING_SIGNALS else KeyboardInterrupt
+    stop = Terminated(signum) if signum in STOPPING_SIGNALS else KeyboardInterrupt()
+    _stops_raised.append(stop)
+    if sys.unraisablehook is not _take_a_dropped_stop_again:
+        _unraisable_hooks.append(sys.unraisablehook)
+        sys.unraisablehook = _take_a_dropped_stop_again
+    raise stop
+
+
+_stops_raised: list[BaseException] = []  # by stop_once, in this process
+_unraisable_hooks: list[Callable[[Any], object]] = []  # the hook before ours
+
+
+def _take_a_dropped_stop_again(unraisable: Any) -> None:
+    """``sys.unraisablehook``: a stop that :func:`stop_once` raised while Python code ran
+    inside a C callback (numba's compiler, through llvmlite, calls back into Python as it
+    loads a kernel) is printed and dropped by ctypes, and the signal would be lost with it,
+    the handler gone. The same signal is then sent again, to be taken once the callback
+    has returned."""
+    stop = unraisable.exc_value
+    if not any(stop is raised for raised in _stops_raised):
+        _unraisable_hooks[-1](unraisable)
+        return
+    signum = stop.signum if isinstance(stop, Terminated) else signal.SIGINT
+    signal.signal(signum, stop_once)
+    threading.Timer(0.01, os.kill, (os.getpid(), signum)).start()
 
 
 def stop_trials_once() -> None:
@@ -197,6 +224,44 @@ def stop_trials_once() -> None:
         signal.signal(number, stop_once)
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, stop_once)
+    _stop_with_the_parent()
+
+
+def _stop_with_the_parent() -> None:
+    """Have this worker stop when the batch's process dies, even by SIGKILL, which no
+    handler sees: where it would otherwise wait for work from a parent that is gone, a
+    thread that waits for the parent's end sends the worker SIGTERM, so that it finishes its
+    trial's file and ends (:func:`bikesim.study.participant.run_participant_locally`). One
+    that has not ended :data:`ORPHAN_GRACE_S` later is ended outright."""
+    import multiprocessing
+    from multiprocessing.connection import wait
+
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+    sentinel = parent.sentinel
+
+    def watch() -> None:
+        wait([sentinel])
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(ORPHAN_GRACE_S)
+        os._exit(128 + signal.SIGTERM)
+
+    threading.Thread(target=watch, name="bikesim-parent-watch", daemon=True).start()
+
+
+ORPHAN_GRACE_S = 10.0
+"""s; how long a worker whose batch died has to finish its trial's file before it is ended."""
+
+
+def orphaned() -> bool:
+    """Whether this process is a worker whose parent, the batch's process, is gone: its
+    end of the pipe from the parent has closed."""
+    import multiprocessing
+    from multiprocessing.connection import wait
+
+    parent = multiprocessing.parent_process()
+    return parent is not None and bool(wait([parent.sentinel], timeout=0))
 
 
 def run_session(request: SessionRequest, report: SessionReport,

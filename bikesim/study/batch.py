@@ -48,7 +48,13 @@ from bikesim.record.session import fsync_folder
 from bikesim.review.export import read_parquet
 from bikesim.riders.population import participant_ids
 from bikesim.session.runner import Terminated, stop_trials_once
-from bikesim.study.participant import BatchSpec, ParticipantRows, loaded_experiment, run_participant
+from bikesim.study.participant import (
+    BatchSpec,
+    ParticipantRows,
+    loaded_experiment,
+    run_participant,
+    run_participant_locally,
+)
 
 PARTICIPANTS_FOLDER = "participants"
 RESULTS_FILE = "results.parquet"
@@ -211,10 +217,10 @@ def _run_local(spec: BatchSpec, indices: Sequence[int], workers: int
             # queues more than it runs, and a worker stopped mid-participant would run the
             # queued ones in full before the batch could end.
             running: set[Future[ParticipantRows]] = {
-                pool.submit(run_participant, spec, i) for i in islice(waiting, workers)}
+                pool.submit(run_participant_locally, spec, i) for i in islice(waiting, workers)}
             while running:
                 done, running = wait(running, return_when=FIRST_COMPLETED)
-                running |= {pool.submit(run_participant, spec, i) for i in islice(waiting, len(done))}
+                running |= {pool.submit(run_participant_locally, spec, i) for i in islice(waiting, len(done))}
                 for future in done:
                     yield future.result()
         except BaseException as exc:

@@ -10,7 +10,9 @@ scaling.
 
 from __future__ import annotations
 
+import os
 import shutil
+import signal
 import tempfile
 import threading
 import time
@@ -25,6 +27,7 @@ from bikesim.protocol.schedule import practice_left
 from bikesim.record.mcap import partial_path
 from bikesim.record.resume import trial_name
 from bikesim.review.record import summary_record
+from bikesim.session.runner import orphaned
 
 McapMode = Literal["all", "failures", "none"]
 MCAP_MODES: tuple[McapMode, ...] = ("all", "failures", "none")
@@ -77,6 +80,19 @@ def loaded_experiment(spec: BatchSpec) -> LoadedExperiment:
     if key not in _loaded:
         _loaded[key] = load_experiment(spec.experiment, population_size=spec.participants)
     return _loaded[key]
+
+
+def run_participant_locally(spec: BatchSpec, index: int) -> ParticipantRows:
+    """:func:`run_participant` in a worker of a local pool. Stopped because the batch's
+    process died (:func:`bikesim.session.runner.stop_trials_once`), the worker ends once the
+    trial's file is finished: nothing would take its result, and the pool's queue, whose
+    ends every worker holds too, would never tell it that the batch is gone."""
+    try:
+        return run_participant(spec, index)
+    except KeyboardInterrupt:
+        if orphaned():
+            os._exit(128 + signal.SIGTERM)
+        raise
 
 
 def run_participant(spec: BatchSpec, index: int) -> ParticipantRows:

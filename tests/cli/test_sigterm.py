@@ -10,13 +10,16 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
 import pytest
 import yaml
 
+from bikesim.record.recover import recover
 from bikesim.review import open_trial
+from bikesim.session.runner import ORPHAN_GRACE_S
 from tests.cli.test_run_resume import session_log, start_paced, wait_for
 from tests.conftest import DEMO, ROOT, TWO_LANE_STREET
 
@@ -154,3 +157,67 @@ def test_sigterm_to_a_batch_stops_its_workers_and_keeps_their_trial_files(tmp_pa
     aborted = [name for name, outcome in outcomes.items() if outcome[0] == "aborted"]
     assert aborted, outcomes
     assert all(outcomes[name][1] == "terminated by SIGTERM" for name in aborted), outcomes
+
+
+def test_a_batch_killed_outright_leaves_no_worker_running_and_every_trial_readable(
+        tmp_path: Path) -> None:
+    """SIGKILL (the OOM killer, `kill -9`) reaches the batch's own process alone, and no
+    handler sees it: its workers must not run on as orphans, and each finishes its file."""
+    out, log = tmp_path / "batch", tmp_path / "batch.log"
+    with open(log, "wb") as stderr:
+        batch = subprocess.Popen(
+            [sys.executable, "-m", "bikesim", "batch", str(long_participants(tmp_path)),
+             "--participants", "3", "--workers", "2", "--mcap", "all", "--out", str(out)],
+            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+    trials = out / "trials"
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(trials.glob("*/*.mcap.partial"))) < 2:  # both workers are in a trial
+            assert batch.poll() is None, log.read_text()
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        time.sleep(0.5)  # inside the trials, past their set-up
+        batch.send_signal(signal.SIGKILL)
+        batch.wait(timeout=10)
+        ended = time.monotonic()
+        # A worker whose stop went astray is ended ORPHAN_GRACE_S after the batch.
+        while running_in_group(batch.pid) and time.monotonic() < ended + ORPHAN_GRACE_S + 5:
+            time.sleep(0.1)
+        assert running_in_group(batch.pid) == [], log.read_text()
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(batch.pid, signal.SIGKILL)
+    # Each worker finishes its trial's file as aborted. One whose stop went astray is ended
+    # after the grace period: its file is then a .partial, readable up to its last checkpoint.
+    for partial in trials.glob("*/*.mcap.partial"):
+        assert recover(partial).messages > 0, log.read_text()
+    finished = [open_trial(path).summary for path in sorted(trials.glob("*/*.mcap"))]
+    assert len(finished) == 2, log.read_text()
+    assert all(s["outcome"] == "aborted" for s in finished)
+
+
+def test_a_stop_that_lands_inside_a_c_callback_is_taken_once_it_returns() -> None:
+    """numba, loading a kernel, runs Python code called back from C (llvmlite through
+    ctypes); ctypes prints and drops an exception raised there. A SIGTERM landing then must
+    still stop the process, and be reported once, not as an ignored exception."""
+    script = textwrap.dedent("""
+        import ctypes, os, signal, time
+        from bikesim.session.runner import Terminated, stop_once
+        signal.signal(signal.SIGTERM, stop_once)
+
+        def inside_c():
+            os.kill(os.getpid(), signal.SIGTERM)
+            deadline = time.monotonic() + 0.2
+            while time.monotonic() < deadline:  # the handler runs here, between bytecodes
+                pass
+
+        ctypes.CFUNCTYPE(None)(inside_c)()
+        try:
+            time.sleep(5)
+            print("not stopped")
+        except Terminated as stop:
+            print(stop)
+        """)
+    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
+                          text=True, timeout=30)
+    assert (done.stdout, done.stderr) == ("terminated by SIGTERM\n", "")
