@@ -82,8 +82,10 @@ class DisplaySettings(StrictModel):
     rate_hz: float = Field(60.0, gt=0, le=MAX_RATE_HZ)
     hfov_deg: float = Field(90.0, gt=0, lt=180)
     eye_height: float | None = Field(None, gt=0, le=3)
-    near: float = Field(0.1, gt=0)
-    far: float = Field(2000.0, gt=0)
+    # A depth buffer spreads its precision over far/near: past these bounds the road and
+    # the vehicles on it would flicker into each other.
+    near: float = Field(0.1, ge=0.01)
+    far: float = Field(2000.0, gt=0, le=100_000)
     max_extrapolation_s: float = Field(0.05, ge=0, le=0.5)
     sound: bool | dict[VehicleTypeName, bool] = True
     sync_patch: SyncPatch | None = None

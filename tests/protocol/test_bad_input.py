@@ -138,6 +138,9 @@ BAD_EDITS = {
         "  max_cadence_rpm: 80\n", "  max_cadence_rpm: 80\n  balance_noise: 1.0\n",
         "balance_noise: 1.0", "rider.balance_noise", "1.0",
         "the rider's lean torque needs a leaning bicycle (bicycle.lateral)", "1.0"),
+    "display-far-beyond-depth": BadEdit(
+        "\nrider:\n", "\ndisplay: {far: 1.0e+6}\nrider:\n", "far: 1.0e+6", "display.far",
+        "1000000.0", "less than or equal to 100000", "1.0e+6"),
     "unknown-lane": BadEdit(
         "      far: {lag: 4.0,", "      middle: {lag: 4.0,", "middle: {lag: 4.0",
         "trials[0].lanes.middle", "'middle'", "no such lane in scenario two-lane-street", "middle"),
