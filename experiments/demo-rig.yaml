@@ -3,12 +3,12 @@
 # the rider's pedal torque drives Hank's flywheel through its 11-speed hub, a servo
 # renders the air drag from the speed its microcontroller measures every 21 ms, and the
 # bicycle's speed is the flywheel's as the rendering computer receives it 20 ms later.
-# The handlebar is Hank's sprung bar, measured by a potentiometer.
 name: demo-rig
 description: >-
   The demo's two-lane street crossing, ridden through Hank's flywheel-and-drag pedal
   unit (gear 7 emulates the 52 kg of rider and bicycle, `bikesim rig gear --mass 52`)
-  and its passive handlebar.
+  (the bicycle does not lean: a handlebar unit steers a leaning one, as in
+  demo-full-stack.yaml).
 seed: 20041243
 timestep: 0.001            # s, the master's base step
 traffic:
@@ -29,8 +29,6 @@ rig:
   pedal:
     unit: flywheel_drag    # Powell2018Hank: I = 0.152 kg m2, Alfine 11-speed hub
     gear: 7                # emulates 54.0 kg: I (G/r)^2 + J/r^2 on the 24-inch wheel
-  handlebar:
-    unit: passive_spring   # Hank's wheel stabiliser
 trials:
   - lanes:
       near: {lag: 2.0, gaps: [1.5, 2.5, 4.0, 2.0], speed: 11.2}

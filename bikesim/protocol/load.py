@@ -528,6 +528,11 @@ def _check_vehicle(document: YamlDocument, experiment: Experiment) -> None:
         raise document.error("the rider's lean torque needs a leaning bicycle (bicycle.lateral), "
                              "and this one does not lean; leave it out or add bicycle.lateral",
                              ("rider", "balance_noise"), value=experiment.rider.balance_noise)
+    if (experiment.rig is not None and experiment.rig.handlebar is not None and bicycle is not None
+            and bicycle.lateral is None):
+        raise document.error("a handlebar unit steers a leaning bicycle (bicycle.lateral), and "
+                             "this one does not lean: nothing would use the handlebar; leave it "
+                             "out or add bicycle.lateral", ("rig", "handlebar"), has_value=False)
 
 
 def _motorcycle(document: YamlDocument, settings: MotorcycleSettings) -> MotorcycleSetup:

@@ -105,9 +105,9 @@ def test_on_hanks_rig_the_bicycle_moves_at_the_flywheels_reported_speed(
 
 def test_the_summary_holds_each_units_fidelity(hank_trial: tuple[LoadedExperiment, Path, Any]) -> None:
     loaded, _path, summary = hank_trial
-    pedal, handlebar = summary["rig_pedal"], summary["rig_handlebar"]
+    pedal = summary["rig_pedal"]
     assert loaded.bicycle is not None
-    assert pedal["unit"] == "flywheel_drag" and handlebar["unit"] == "passive_spring"
+    assert pedal["unit"] == "flywheel_drag" and "rig_handlebar" not in summary
     assert pedal["emulated_mass"] == pytest.approx(
         FlywheelDragParams(gear=7).emulated_mass(loaded.bicycle.wheel_radius), rel=1e-12)
     assert pedal["intended_mass"] == pytest.approx(loaded.bicycle.effective_mass)
@@ -117,13 +117,12 @@ def test_the_summary_holds_each_units_fidelity(hank_trial: tuple[LoadedExperimen
     assert 0 < pedal["rms_speed_error"] < 0.1
     assert pedal["saturated_time"] == 0.0
     assert pedal["estimator_rms_error"] is None  # Hank estimates nothing
-    assert math.isfinite(handlebar["emulated_inertia"])
 
 
 def test_the_rig_channels_validate_against_their_schemas(
         hank_trial: tuple[LoadedExperiment, Path, Any]) -> None:
     _loaded, path, _summary = hank_trial
-    validators, seen = validate_channels(path, ["/rig/pedal", "/rig/handlebar"])
+    validators, seen = validate_channels(path, ["/rig/pedal"])
     assert min(seen.values()) > 1000
     with pytest.raises(jsonschema.ValidationError):
         validators["/rig/pedal"].validate({"unit": "flywheel_drag"})
@@ -144,6 +143,20 @@ def test_a_leaning_bicycle_is_balanced_through_sjtus_handlebar(tmp_path: Path) -
     handlebar = result.summary["rig_handlebar"]
     assert handlebar["unit"] == "dc_motor" and handlebar["rms_desired_torque"] > 0
     assert handlebar["intended_inertia"] > 0
+    _validators, seen = validate_channels(tmp_path / "t.mcap", ["/rig/handlebar"])
+    assert seen["/rig/handlebar"] == len(bar) > 1000
+
+
+def test_a_handlebar_on_a_bicycle_that_does_not_lean_is_refused(tmp_path: Path) -> None:
+    """Nothing steers a bicycle without bicycle.lateral: every field of the unit would be
+    accepted and change nothing."""
+    text = DEMO_RIG.read_text(encoding="utf-8").replace(
+        "scenario: traffic/two-lane-street", f"scenario: {ROOT / 'traffic' / 'two-lane-street'}")
+    text = replace_once(text, "\ntrials:", "\n  handlebar: {unit: passive_spring}\ntrials:")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text, encoding="utf-8")
+    assert_one_line_error(run_cli("validate", bad, cwd=tmp_path), "rig.handlebar",
+                          "a handlebar unit steers a leaning bicycle (bicycle.lateral)")
 
 
 # --- bad configuration -------------------------------------------------------------------
