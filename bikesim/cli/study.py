@@ -2,15 +2,22 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from bikesim.cli.common import guarded, stderr, stdout
 from bikesim.errors import InputError
+from bikesim.foundation.outputs import check_output_folder
 from bikesim.foundation.text import plural
+
+if TYPE_CHECKING:
+    from bikesim.protocol.load import LoadedExperiment
+    from bikesim.study.participant import BatchSpec
 
 COVARIATE_HELP = ("A numeric column of the results (a lane number, an age…) to add to the "
                   "mixed-effects model of acceptance and the Cox model of waiting (repeatable).")
@@ -36,7 +43,6 @@ def batch(
 def _batch(file: Path, participants: int, workers: int, scheduler: str | None, out: Path | None,
            mcap: str) -> None:
     from bikesim.protocol.load import load_experiment
-    from bikesim.study.batch import plan_batch, run_batch
     from bikesim.study.participant import BatchSpec, check_mcap
 
     if not 1 <= workers <= 256:
@@ -45,6 +51,35 @@ def _batch(file: Path, participants: int, workers: int, scheduler: str | None, o
     experiment = loaded.experiment
     folder = (out if out is not None else Path(experiment.output.folder) / f"{experiment.name}-batch")
     spec = BatchSpec(file.resolve(), participants, check_mcap(mcap), folder.resolve())
+    with _batch_folder(spec.out):
+        _run_batch(spec, loaded, workers, scheduler)
+
+
+@contextlib.contextmanager
+def _batch_folder(folder: Path) -> Iterator[None]:
+    """Hold the batch's folder: a second batch there would run the same participants and
+    replace each other's trial files. A batch refused before it wrote anything leaves no
+    folder it created."""
+    from bikesim.record.session import participant_lock
+
+    check_output_folder(folder, "--out")
+    created = not folder.exists()
+    try:
+        with participant_lock(folder, "another bikesim batch is running in this folder; wait "
+                                      "for it to end"):
+            yield
+    except InputError:
+        if created and folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()
+        raise
+
+
+def _run_batch(spec: BatchSpec, loaded: LoadedExperiment, workers: int, scheduler: str | None
+               ) -> None:
+    from bikesim.study.batch import plan_batch, run_batch
+
+    experiment = loaded.experiment
+    participants = spec.participants
     # A folder of another study, or a scheduler that does not answer, is refused here.
     plan = plan_batch(spec, loaded, scheduler)
     trials = {i: len(loaded.trials_for(pid)) for i, pid in enumerate(experiment.participants)}

@@ -130,10 +130,12 @@ def read_session_log(path: Path) -> SessionRecords:
 
 
 @contextmanager
-def participant_lock(root: Path) -> Iterator[None]:
+def participant_lock(root: Path, busy: str = "another bikesim run is running this "
+                     "participant's trials; wait for it to end") -> Iterator[None]:
     """Hold the participant's folder for one run: a second ``bikesim run`` of the same
-    participant at the same time would write the same trials. The lock goes with the
-    process, so a killed run never leaves it behind."""
+    participant at the same time would write the same trials (a batch holds its folder
+    so, ``busy`` saying so). The lock goes with the process, so a killed run never leaves
+    it behind."""
     if sys.platform == "win32":
         yield
         return
@@ -148,8 +150,7 @@ def participant_lock(root: Path) -> Iterator[None]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise InputError("another bikesim run is running this participant's trials; wait "
-                             "for it to end", file=root) from None
+            raise InputError(busy, file=root) from None
         yield
     finally:
         os.close(fd)

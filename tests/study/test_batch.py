@@ -368,3 +368,40 @@ def dask_cluster(workers: int) -> Iterator[str]:
                 process.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 process.kill()
+
+
+def test_a_second_batch_on_a_folder_in_use_is_refused_in_one_line(tmp_path: Path) -> None:
+    """Two batches on one folder would run the same participants and replace each other's
+    trial files: the second is refused while the first runs, and writes nothing."""
+    from tests.cli.test_sigterm import long_participants
+
+    out, log = tmp_path / "batch", tmp_path / "first.log"
+    experiment = long_participants(tmp_path)
+    command = [sys.executable, "-m", "bikesim", "batch", str(experiment), "--participants", "2",
+               "--mcap", "all", "--out", str(out)]
+    with open(log, "wb") as stderr:
+        first = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=stderr,
+                                 start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not any((out / "trials").glob("*/*.mcap.partial")):
+            assert first.poll() is None, log.read_text()
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        second = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert first.poll() is None, "the first batch must still be running"
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait(timeout=60)
+    assert_one_line_error(second, f"{out}: another bikesim batch is running in this folder; "
+                                  "wait for it to end")
+    assert second.stdout == ""
+    assert not (out / "results.parquet").exists()
+
+
+def test_a_batch_refused_before_any_work_leaves_no_folder(tmp_path: Path) -> None:
+    out = tmp_path / "batch"
+    refused = run_cli("batch", DEMO, "--participants", "2", "--out", out,
+                      "--scheduler", "tcp://127.0.0.1:1")
+    assert_one_line_error(refused, "--scheduler", "no Dask scheduler answers there")
+    assert not out.exists()
