@@ -63,14 +63,17 @@ def _batch_folder(folder: Path) -> Iterator[None]:
     from bikesim.record.session import participant_lock
 
     check_output_folder(folder, "--out")
-    created = not folder.exists()
+    ancestry = [folder, *folder.parents]
+    # The folders the lock creates: the batch's own and the parents it lacks.
+    created = ancestry[:next(i for i, made in enumerate(ancestry) if made.exists())]
     try:
         with participant_lock(folder, "another bikesim batch is running in this folder; wait "
                                       "for it to end"):
             yield
     except InputError:
-        if created and folder.is_dir() and not any(folder.iterdir()):
-            folder.rmdir()
+        for made in created:  # the batch's folder first, then the parents made for it
+            if made.is_dir() and not any(made.iterdir()):
+                made.rmdir()
         raise
 
 

@@ -99,6 +99,27 @@ def long_participants(folder: Path) -> Path:
     return path
 
 
+def start_long_batch(tmp_path: Path, out: Path, log: Path, participants: int = 3,
+                     workers: int = 2) -> subprocess.Popen[bytes]:
+    """A real ``bikesim batch`` of :func:`long_participants` keeping every trial file, in a
+    process group of its own; its stderr goes to ``log``, which this process reads back."""
+    with open(log, "wb") as stderr:
+        return subprocess.Popen(
+            [sys.executable, "-m", "bikesim", "batch", str(long_participants(tmp_path)),
+             "--participants", str(participants), "--workers", str(workers), "--mcap", "all",
+             "--out", str(out)],
+            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+
+
+def wait_for_trials(out: Path, count: int, batch: subprocess.Popen[bytes], log: Path) -> None:
+    """Until ``count`` trials of the batch in ``out`` are being written."""
+    deadline = time.monotonic() + 120
+    while len(list((out / "trials").glob("*/*.mcap.partial"))) < count:
+        assert batch.poll() is None, log.read_text()
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+
+
 def running_in_group(group: int) -> list[str]:
     """The processes of process group ``group`` that still run, as ``PID command``; a zombie
     (ended, and not yet reaped by init since its parent ended first) does not count."""
@@ -120,18 +141,10 @@ def test_sigterm_to_a_batch_stops_its_workers_and_keeps_their_trial_files(tmp_pa
     """Only the batch's own process gets the signal (as from `kill PID` or a scheduler): its
     two workers, and the third participant, must not run on, with it or after it."""
     out, log = tmp_path / "batch", tmp_path / "batch.log"
-    with open(log, "wb") as stderr:  # the batch writes it; this process reads it back
-        batch = subprocess.Popen(
-            [sys.executable, "-m", "bikesim", "batch", str(long_participants(tmp_path)),
-             "--participants", "3", "--workers", "2", "--mcap", "all", "--out", str(out)],
-            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+    batch = start_long_batch(tmp_path, out, log)
     trials = out / "trials"
     try:
-        deadline = time.monotonic() + 120
-        while not any(trials.glob("*/*.mcap.partial")):
-            assert batch.poll() is None, log.read_text()
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        wait_for_trials(out, 1, batch, log)
         time.sleep(0.5)  # inside a trial of a wall second or more
         batch.send_signal(signal.SIGTERM)
         signalled = time.monotonic()
@@ -164,18 +177,10 @@ def test_a_batch_killed_outright_leaves_no_worker_running_and_every_trial_readab
     """SIGKILL (the OOM killer, `kill -9`) reaches the batch's own process alone, and no
     handler sees it: its workers must not run on as orphans, and each finishes its file."""
     out, log = tmp_path / "batch", tmp_path / "batch.log"
-    with open(log, "wb") as stderr:
-        batch = subprocess.Popen(
-            [sys.executable, "-m", "bikesim", "batch", str(long_participants(tmp_path)),
-             "--participants", "3", "--workers", "2", "--mcap", "all", "--out", str(out)],
-            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+    batch = start_long_batch(tmp_path, out, log)
     trials = out / "trials"
     try:
-        deadline = time.monotonic() + 120
-        while len(list(trials.glob("*/*.mcap.partial"))) < 2:  # both workers are in a trial
-            assert batch.poll() is None, log.read_text()
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        wait_for_trials(out, 2, batch, log)  # both workers are in a trial
         time.sleep(0.5)  # inside the trials, past their set-up
         batch.send_signal(signal.SIGKILL)
         batch.wait(timeout=10)

@@ -372,23 +372,15 @@ def dask_cluster(workers: int) -> Iterator[str]:
 
 def test_a_second_batch_on_a_folder_in_use_is_refused_in_one_line(tmp_path: Path) -> None:
     """Two batches on one folder would run the same participants and replace each other's
-    trial files: the second is refused while the first runs, and writes nothing."""
-    from tests.cli.test_sigterm import long_participants
+    trial files: the second is refused while the first runs, in one line and before any work."""
+    from tests.cli.test_sigterm import start_long_batch, wait_for_trials
 
     out, log = tmp_path / "batch", tmp_path / "first.log"
-    experiment = long_participants(tmp_path)
-    command = [sys.executable, "-m", "bikesim", "batch", str(experiment), "--participants", "2",
-               "--mcap", "all", "--out", str(out)]
-    with open(log, "wb") as stderr:
-        first = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=stderr,
-                                 start_new_session=True)
+    first = start_long_batch(tmp_path, out, log, participants=2, workers=1)
     try:
-        deadline = time.monotonic() + 120
-        while not any((out / "trials").glob("*/*.mcap.partial")):
-            assert first.poll() is None, log.read_text()
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
-        second = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        wait_for_trials(out, 1, first, log)
+        second = run_cli("batch", tmp_path / "long.yaml", "--participants", "2", "--mcap", "all",
+                         "--out", out)
         assert first.poll() is None, "the first batch must still be running"
     finally:
         os.killpg(first.pid, signal.SIGKILL)
