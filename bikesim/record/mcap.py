@@ -142,7 +142,6 @@ class TrialWriter:
         self._writer: Any = None
         self._channels: list[Any] = []
         self._fsync: _BackgroundFsync | None = None
-        self._failure: WriteError | None = None
         self._failed_by: BaseException | None = None  # what made the first write fail
         self.finished = False
 
@@ -214,15 +213,15 @@ class TrialWriter:
         call does not raise (the SDK prints its failure, and the next checkpoint's flush
         fails), so the writer is closed at once: what the trial still logs then reaches no
         file, and quietly."""
-        if self._failure is not None:
-            raise self._failure
+        if self._failed_by is not None:
+            raise WriteError.of(self.partial, self._failed_by) from None
         try:
             write(*args)
         except (OSError, RuntimeError) as exc:
-            self._failure, self._failed_by = WriteError.of(self.partial, exc), exc
+            self._failed_by = exc
             with contextlib.suppress(OSError, RuntimeError):  # it fails as it did: no matter
                 self._writer.close()
-            raise self._failure from None
+            raise WriteError.of(self.partial, exc) from None
 
     def finish(self, *, complete: bool = True) -> Path:
         """Write the summary section and fsync; a ``complete`` trial is renamed to its final
