@@ -13,7 +13,6 @@ import contextlib
 import os
 import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -129,7 +128,7 @@ def read_session_log(path: Path) -> SessionRecords:
     return SessionRecords(tuple(records), tuple(damaged))
 
 
-@contextmanager
+@contextlib.contextmanager
 def participant_lock(root: Path, busy: str = "another bikesim run is running this "
                      "participant's trials; wait for it to end") -> Iterator[None]:
     """Hold the participant's folder for one run: a second ``bikesim run`` of the same
