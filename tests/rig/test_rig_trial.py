@@ -147,14 +147,22 @@ def test_a_leaning_bicycle_is_balanced_through_sjtus_handlebar(tmp_path: Path) -
     assert seen["/rig/handlebar"] == len(bar) > 1000
 
 
+def edited_copy(source: Path, folder: Path, *edits: tuple[str, str]) -> Path:
+    """``source`` written into ``folder`` with each (old, new) edit made once, its scenario
+    named by absolute path so that the copy loads from there."""
+    text = source.read_text(encoding="utf-8").replace(
+        "scenario: traffic/two-lane-street", f"scenario: {ROOT / 'traffic' / 'two-lane-street'}")
+    for old, new in edits:
+        text = replace_once(text, old, new)
+    path = folder / "edited.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
 def test_a_handlebar_on_a_bicycle_that_does_not_lean_is_refused(tmp_path: Path) -> None:
     """Nothing steers a bicycle without bicycle.lateral: every field of the unit would be
     accepted and change nothing."""
-    text = DEMO_RIG.read_text(encoding="utf-8").replace(
-        "scenario: traffic/two-lane-street", f"scenario: {ROOT / 'traffic' / 'two-lane-street'}")
-    text = replace_once(text, "\ntrials:", "\n  handlebar: {unit: passive_spring}\ntrials:")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(text, encoding="utf-8")
+    bad = edited_copy(DEMO_RIG, tmp_path, ("\ntrials:", "\n  handlebar: {unit: passive_spring}\ntrials:"))
     assert_one_line_error(run_cli("validate", bad, cwd=tmp_path), "rig.handlebar",
                           "a handlebar unit steers a leaning bicycle (bicycle.lateral)")
 
@@ -185,23 +193,15 @@ def test_bad_rig_configuration_is_one_line(tmp_path: Path, old: str, new: str,
 
 
 def test_a_handlebar_with_steering_by_torque_is_refused(tmp_path: Path) -> None:
-    text = LEANING.read_text(encoding="utf-8").replace(
-        "scenario: traffic/two-lane-street", f"scenario: {ROOT / 'traffic' / 'two-lane-street'}")
-    text = replace_once(text, "\nrider:", "\nrig:\n  handlebar: {unit: dc_motor}\nrider:")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(text, encoding="utf-8")
+    bad = edited_copy(LEANING, tmp_path, ("\nrider:", "\nrig:\n  handlebar: {unit: dc_motor}\nrider:"))
     assert_one_line_error(run_cli("validate", bad, cwd=tmp_path), "bicycle.lateral.steer_input",
                           "a handlebar unit steers the bicycle by the angle it measures")
 
 
 def test_a_handlebar_with_steering_by_angle_is_accepted(tmp_path: Path) -> None:
-    text = LEANING.read_text(encoding="utf-8").replace(
-        "scenario: traffic/two-lane-street", f"scenario: {ROOT / 'traffic' / 'two-lane-street'}")
-    text = replace_once(text, "steer_input: torque", "steer_input: angle")
-    text = replace_once(text, "\nrider:", "\nrig:\n  handlebar: {unit: dc_motor}\nrider:")
-    path = tmp_path / "angle.yaml"
-    path.write_text(text, encoding="utf-8")
-    loaded = load_experiment(path)
+    loaded = load_experiment(edited_copy(
+        LEANING, tmp_path, ("steer_input: torque", "steer_input: angle"),
+        ("\nrider:", "\nrig:\n  handlebar: {unit: dc_motor}\nrider:")))
     assert loaded.experiment.bicycle is not None and loaded.experiment.bicycle.lateral is not None
     assert loaded.experiment.bicycle.lateral.steer_input == "angle"
 
