@@ -298,16 +298,21 @@ def test_a_partial_cut_off_after_its_summary_keeps_the_recorded_outcome(tmp_path
     assert line.endswith("; no message is lost")
 
 
+def closed_on_an_error(folder: Path, states: int, rng: random.Random) -> Path:
+    """The ``.partial`` a trial leaves in ``folder`` when an exception ends it inside the
+    writer's block after ``states`` /bike/state messages."""
+    with pytest.raises(RuntimeError), TrialWriter(folder / "trial-001.mcap") as writer:
+        writer.add_metadata("trial_start", {"trial_index": "1", "designs": "[]"})
+        write_states(writer, writer.add_channel(BIKE_STATE), 0, states, rng)
+        raise RuntimeError("the loop failed")
+    return folder / "trial-001.mcap.partial"
+
+
 def test_a_partial_closed_on_an_error_before_its_summary_is_recovered_as_aborted(
         tmp_path: Path) -> None:
     """An exception inside the writer's block: the file is closed, footer and all, under its
     .partial name and without a summary; it is no finished trial."""
-    rng = random.Random(9)
-    with pytest.raises(RuntimeError), TrialWriter(tmp_path / "trial-001.mcap") as writer:
-        writer.add_metadata("trial_start", {"trial_index": "1", "designs": "[]"})
-        write_states(writer, writer.add_channel(BIKE_STATE), 0, 150, rng)
-        raise RuntimeError("the loop failed")
-    partial = tmp_path / "trial-001.mcap.partial"
+    partial = closed_on_an_error(tmp_path, 150, random.Random(9))
     assert written_to_the_end(partial) and not (tmp_path / "trial-001.mcap").exists()
     done = recover(partial)
     assert (done.kind, done.outcome, done.messages) == ("aborted", "aborted", 150)
@@ -320,12 +325,7 @@ def test_a_partial_closed_on_an_error_before_its_summary_is_recovered_as_aborted
 def test_a_recovery_killed_midway_does_not_stand_in_the_way_of_the_next(tmp_path: Path) -> None:
     """What a killed ``bikesim recover`` leaves (its working file, half written) is taken
     for no trial: the next recovery of the same .partial replaces it and succeeds."""
-    rng = random.Random(11)
-    with pytest.raises(RuntimeError), TrialWriter(tmp_path / "trial-001.mcap") as writer:
-        writer.add_metadata("trial_start", {"trial_index": "1", "designs": "[]"})
-        write_states(writer, writer.add_channel(BIKE_STATE), 0, 50, rng)
-        raise RuntimeError("the loop failed")
-    partial = tmp_path / "trial-001.mcap.partial"
+    partial = closed_on_an_error(tmp_path, 50, random.Random(11))
     (tmp_path / "trial-001.mcap.recovering").write_bytes(b"half a file")
     done = run_cli("recover", partial)
     assert done.returncode == 0, done.stderr
